@@ -1,0 +1,1 @@
+"""clutch_analysis: bag playback analysis and measured-data diagnosis (no rclpy)."""

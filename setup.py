@@ -1,0 +1,40 @@
+"""ament_python package ``clutch_tcu`` (also a plain pip-installable project).
+
+``pip install .`` ignores setup.cfg's script dirs, so the node executables that
+``ros2 run clutch_tcu <node>`` looks for in ``<prefix>/lib/clutch_tcu/`` are also
+installed as small wrappers through ``data_files`` (``ros2_wrappers/``).
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "clutch_tcu"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(include=["clutch_plant*", "clutch_thermal*", "clutch_tcu*", "clutch_analysis*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.py")),
+        ("lib/" + package_name, glob("ros2_wrappers/*")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="clutch_tcu developers",
+    maintainer_email="clutch-tcu@example.org",
+    description="Virtual dry-clutch TCU: plant, mMPC controller, thermal FE observer, ROS 2 nodes",
+    license="Apache-2.0",
+    python_requires=">=3.11",
+    entry_points={
+        "console_scripts": [
+            "clutch = clutch_tcu.cli:main",
+            "plant_node = clutch_plant.plant_node:main",
+            "tcu_node = clutch_tcu.tcu_node:main",
+            "thermal_node = clutch_thermal.thermal_node:main",
+        ],
+    },
+)
