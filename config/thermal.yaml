@@ -1,0 +1,41 @@
+# Thermal FE model of one contact pair (facing + pressure plate) and its ROM, issue #3.
+# Paper: "Simulation of engagement control in automotive dry-clutch and temperature field
+# analysis through finite element model" (../shared/paper/), section 4 and Table 1.
+# The facing radii are NOT here: they are the plant's (config/plant.yaml, one definition).
+thermal_node:
+  ros__parameters:
+    dt_s: 0.01               # [s] = 10 ms control period (docs/architecture.md "Rates"); BDF2 converged, docs/thermal.md
+    restart_jump_w_m2: 50000.0  # [W/m^2] ~10 % of a launch peak flux per pair (docs/thermal.md): a larger jump restarts CN
+    initial_temp_k: 298.0    # [K] start at the bulk air temperature, section 4
+    ambient_temp_k: 298.0    # [K] bulk temperature of the convection, section 4
+    convection_w_m2k: 20.0   # [W/(m^2 K)] on all air-exposed surfaces, section 4 (fit parameter for measured data)
+    facing:
+      thickness_m: 0.0035    # [m] facing ~3.5 mm each side of the disc (typical 200-240 mm clutch, docs/thermal.md)
+      material:              # clutch disc column of Table 1
+        density_kg_m3: 1540.0        # [kg/m^3] Table 1
+        conductivity_w_mk: 0.70      # [W/(m K)] Table 1
+        specific_heat_j_kgk: 750.0   # [J/(kg K)] Table 1
+    plate:
+      material:              # pressure plate column of Table 1
+        density_kg_m3: 7250.0        # [kg/m^3] Table 1
+        conductivity_w_mk: 48.0      # [W/(m K)] Table 1
+        specific_heat_j_kgk: 540.0   # [J/(kg K)] Table 1
+      inner_overhang_m: 0.003        # [m] ring inner edge 3 mm inside the facing (typical cast plate, docs/thermal.md)
+      outer_overhang_m: 0.006        # [m] ring outer edge 6 mm outside the facing (typical cast plate, docs/thermal.md)
+      zone_edges_fraction: [0.30, 0.60]        # [-] radial zone edges (fractions of the ring span), docs/thermal.md
+      zone_thickness_m: [0.005, 0.008, 0.012]  # [m] thinner inner zone (section 5.1); 5-12 mm, within the brief's "several mm to ~15 mm"; sweep in docs/thermal.md
+    interface:
+      model: charron                 # [-] eq. (5), each body heated by its share (section 4); 'conjugate' = perfect contact
+      partition_scale: 1.0           # [-] factor on Charron's gamma, 1 = eq. (5) (fit parameter for measured data)
+      contact_conductance_w_m2k: 0.0 # [W/(m^2 K)] 0 = decoupled bodies as in the paper (fit parameter)
+    mesh:                            # converged to < 0.5 K, study in docs/thermal.md
+      radial_size_m: 0.0015          # [m] docs/thermal.md convergence study
+      first_layer_m: 0.0001          # [m] docs/thermal.md convergence study
+      growth_ratio: 1.2              # [-] docs/thermal.md convergence study
+      max_layer_m: 0.0015            # [m] docs/thermal.md convergence study
+    rom:
+      method: krylov                 # [-] Krylov + balanced truncation, chosen against POD in bench/bench_thermal.py, docs/thermal.md
+      shifts_rad_s: [0.0, 0.001, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0]  # [1/s] log-spaced 0 .. ~1/dt, docs/thermal.md
+      rel_tol: 1.0e-9                # [-] docs/thermal.md
+      max_order: 120                 # [-] cap of the Krylov basis, docs/thermal.md
+      order: 16                      # [-] after balanced truncation: error/cost study in bench/bench_thermal.py, docs/thermal.md
