@@ -38,7 +38,7 @@ def _available():
         except ModuleNotFoundError as exc:
             # Only a subcommand whose module is not there yet is skipped; a
             # missing dependency inside an existing module is a real error.
-            if exc.name != modname:
+            if exc.name != modname and not modname.startswith(f"{exc.name}."):
                 raise
     return mods
 

@@ -8,6 +8,8 @@ import pytest
 MODEL_MODULES = [
     "clutch_plant", "clutch_plant.config", "clutch_thermal", "clutch_tcu",
     "clutch_tcu.interface", "clutch_tcu.cli", "clutch_analysis",
+    # plant helper (issue #2)
+    "clutch_plant.params", "clutch_plant.clutch_model", "clutch_plant.plant", "clutch_plant.lumped_thermal", "clutch_plant.scenario", "clutch_plant.simulator", "clutch_plant.simulate_cli", "clutch_tcu.references", "clutch_tcu.baseline", "clutch_tcu.controllers", "clutch_analysis.metrics", "clutch_analysis.figures",
 ]
 
 

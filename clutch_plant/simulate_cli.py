@@ -1,0 +1,196 @@
+"""``clutch simulate SCENARIO``: batch simulation in-process (no DDS).
+
+Writes into ``--out DIR`` (default ``results/<scenario>``): ``timeseries.csv`` (one row
+per control period, columns :data:`clutch_plant.simulator.SERIES_KEYS`), figures like
+the paper's Figures 6-14 (and 16 when temperatures are modelled) and ``summary.json``;
+prints the summary (``--json``: as JSON on stdout).
+
+Everything is validated and simulated before anything is written; outputs go to a
+temporary directory next to DIR and are then moved in (one ``os.replace`` per file),
+so a failed run leaves DIR as it was.  Bad input raises
+:class:`~clutch_plant.config.ConfigError` (one line, exit code 2 from ``clutch``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from clutch_plant.config import ConfigError
+
+__all__ = ["add_parser", "run", "summary_dict", "write_csv", "make_thermal"]
+
+THERMAL_KINDS = ("lumped", "full", "rom")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("simulate", help="batch-simulate a manoeuvre (no ROS)",
+                              description="Simulate SCENARIO closed loop, N load cycles.")
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help="shipped name (launch1, launch2, launch_upshift) or path to a scenario YAML")
+    p.add_argument("--engagements", "-n", type=int, default=5,
+                   help="number of load cycles (default 5, as the paper's section 5)")
+    p.add_argument("--out", default=None, help="output directory (default results/<scenario>)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.add_argument("--controller", default="baseline", help="controller name (default baseline)")
+    p.add_argument("--thermal", default=None, choices=THERMAL_KINDS,
+                   help="thermal model (default: full if clutch_thermal provides it, else lumped)")
+    return p
+
+
+def make_thermal(kind, plant_params):
+    """(model, kind) for ``kind`` in lumped/full/rom/None (None = full if available)."""
+    from clutch_plant.lumped_thermal import LumpedThermalModel
+    dt = plant_params.sim.control_period_s
+    if kind == "lumped":
+        return LumpedThermalModel(plant_params, dt), "lumped"
+    try:
+        from clutch_thermal import make_model
+    except ImportError:
+        make_model = None
+    if make_model is None:
+        if kind is None:
+            return LumpedThermalModel(plant_params, dt), "lumped"
+        raise ConfigError(f"--thermal: {kind} model not available (clutch_thermal.make_model missing)")
+    try:
+        return make_model(kind or "full", dt_s=dt, plant_params=plant_params), kind or "full"
+    except (ImportError, NotImplementedError) as exc:
+        if kind is None:
+            return LumpedThermalModel(plant_params, dt), "lumped"
+        raise ConfigError(f"--thermal: {kind} model not available ({exc})") from None
+
+
+def _clean(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, (np.floating,)):
+        return _clean(float(v))
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    return v
+
+
+def summary_dict(scenario, result, controller_name, thermal_kind, wall_s) -> dict:
+    sim_t = float(result.series["t_s"][-1]) if len(result.series["t_s"]) else 0.0
+    engs = [{k: _clean(v) for k, v in e.items()} for e in result.engagements]
+    for e, en in zip(engs, result.energy):
+        e["energy_balance_residual_j"] = _clean(float(en["residual_j"]))
+    s = result.series
+    return {
+        "scenario": scenario.name,
+        "controller": controller_name,
+        "thermal": thermal_kind,
+        "n_engagements": len(engs),
+        "engagements": engs,
+        "total_energy_j": float(sum(e["energy_j"] for e in result.engagements)),
+        "final_interface_k": _clean(float(s["interface_mean_k"][-1])) if len(s["t_s"]) else None,
+        "max_interface_k": _clean(float(np.max(s["interface_mean_k"]))) if len(s["t_s"]) else None,
+        "simulated_s": sim_t,
+        "wall_s": wall_s,
+        "real_time_factor": sim_t / wall_s if wall_s > 0 else None,
+    }
+
+
+def write_csv(series, path) -> None:
+    from clutch_plant.simulator import SERIES_KEYS
+    keys = [k for k in SERIES_KEYS if k in series]
+    cols = np.column_stack([np.asarray(series[k], dtype=float) for k in keys])
+    np.savetxt(path, cols, delimiter=",", header=",".join(keys), comments="", fmt="%.9g")
+
+
+def _print_table(summary) -> None:
+    print(f"{summary['scenario']}: {summary['n_engagements']} engagement(s), controller "
+          f"{summary['controller']}, thermal {summary['thermal']}, "
+          f"{summary['simulated_s']:.2f} s simulated in {summary['wall_s']:.2f} s")
+    hdr = f"{'#':>2} {'slip_s':>7} {'energy_kJ':>9} {'peakQ_kW':>8} {'peak_q_kW/m2':>12} {'min_we':>7} {'jerk':>6} {'T_if_K':>7} {'T_cs_K':>7}"
+    print(hdr)
+    f = lambda v, fmt: ("-" if v is None else format(v, fmt))  # noqa: E731
+    for e in summary["engagements"]:
+        print(f"{e['engagement'] + 1:>2} {f(e['slip_time_s'], '7.2f')} {e['energy_j'] / 1e3:9.2f} "
+              f"{e['peak_power_w'] / 1e3:8.2f} {e['peak_heat_flux_w_m2'] / 1e3:12.1f} "
+              f"{e['min_engine_speed_rad_s']:7.1f} {f(e['lockup_jerk_m_s3'], '6.2f')} "
+              f"{f(e.get('interface_peak_k'), '7.1f')} {f(e.get('cushion_peak_k'), '7.1f')}")
+
+
+def _write_outputs(out: Path, series, summary, name) -> list[Path]:
+    from clutch_analysis.figures import write_figures
+    out = out.resolve()
+    parent = out.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{out}: --out: cannot create ({exc.strerror})") from None
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out}: --out: exists and is not a directory")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
+    try:
+        write_csv(series, tmp / "timeseries.csv")
+        write_figures(series, tmp, name)
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        if not out.exists():
+            os.replace(tmp, out)
+        else:
+            for f in sorted(tmp.iterdir()):
+                os.replace(f, out / f.name)
+            tmp.rmdir()
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return sorted(out.iterdir())
+
+
+def run(args) -> int:
+    from clutch_plant.scenario import load_scenario, scenario_plant_params
+    from clutch_plant.simulator import simulate
+    from clutch_tcu.controllers import make_controller
+
+    if args.engagements < 1:
+        raise ConfigError(f"--engagements: must be >= 1 (got {args.engagements})")
+    scenario = load_scenario(args.scenario)
+    params = scenario_plant_params(scenario)
+    controller = make_controller(args.controller, scenario, params)
+    thermal, kind = make_thermal(args.thermal, params)
+    t0 = time.perf_counter()
+    result = simulate(scenario, params, controller, thermal, args.engagements)
+    wall = time.perf_counter() - t0
+    summary = summary_dict(scenario, result, args.controller, kind, wall)
+    out = Path(args.out) if args.out else Path("results") / scenario.name
+    _write_outputs(out, result.series, summary, scenario.name)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        _print_table(summary)
+        print(f"wrote {out}/ (timeseries.csv, summary.json, *.png)")
+    return 0
+
+
+def main(argv=None) -> int:
+    """``python -m clutch_plant.simulate_cli SCENARIO ...``: ``clutch simulate`` alone.
+
+    Same argument parsing and error handling as the ``clutch`` dispatcher
+    (:func:`clutch_tcu.cli.main`), restricted to this subcommand.
+    """
+    import sys
+
+    from clutch_tcu.cli import build_parser
+
+    parser = build_parser({"simulate": sys.modules[__name__]})
+    args = parser.parse_args(["simulate", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args._run(args) or 0)
+    except ConfigError as exc:
+        print(f"clutch simulate: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""Section 5 trends with the plant's own heat input (clutch_plant.simulator, baseline
+controller, full FE model in the loop, 5 engagements) - issue #3 "What it must reproduce"."""
+
+import numpy as np
+import pytest
+
+from clutch_thermal import make_model
+
+pytest.importorskip("clutch_plant.simulator")
+
+N_ENG = 5
+
+
+def _simulate(name):
+    from clutch_plant.scenario import load_scenario, scenario_plant_params
+    from clutch_plant.simulator import simulate
+    from clutch_tcu.controllers import make_controller
+    sc = load_scenario(name)
+    pp = scenario_plant_params(sc)
+    res = simulate(sc, pp, make_controller("baseline", sc, pp), make_model("full", plant_params=pp), N_ENG)
+    return {k: np.asarray(v) for k, v in res.series.items()}
+
+
+@pytest.fixture(scope="module")
+def launch1():
+    return _simulate("launch1")
+
+
+def _rises(s, key="interface_mean_k"):
+    out = []
+    for e in range(N_ENG):
+        seg = s[key][s["engagement"] == e]
+        out.append(float(seg.max() - seg[0]))
+    return np.array(out)
+
+
+def test_launch1_interface_rises_30_to_35_k_per_slip_phase(launch1):
+    # paper sec. 5.1: "about 30-35 K" per slipping phase; tolerance: the stated band
+    r = _rises(launch1)
+    assert np.all((r >= 30.0) & (r <= 35.0)), r
+
+
+def test_launch1_outer_radius_cooler_cushion_smoother_and_lagging(launch1):
+    s = launch1
+    assert s["interface_outer_k"].max() < s["interface_inner_k"].max()
+    assert s["interface_outer_k"].max() < s["interface_mean_k"].max()
+    last = s["engagement"] == N_ENG - 1
+    iface, cush = s["interface_mean_k"][last], s["cushion_mean_k"][last]
+    assert np.ptp(cush) < 0.5 * np.ptp(iface)
+    assert np.argmax(cush) > np.argmax(iface)
+    # convection cannot remove the heat of a slip phase before the next one (sec. 5.1)
+    starts = [s["interface_mean_k"][s["engagement"] == e][0] for e in range(N_ENG)]
+    assert np.all(np.diff(starts) > 10.0)
+
+
+def test_upshift_adds_practically_nothing_and_total_rise_is_lower(launch1):
+    from clutch_plant.simulator import MODE_CODES
+    s = _simulate("launch_upshift")
+    shift = np.isin(s["mode"], [MODE_CODES["shift_open"], MODE_CODES["shift_sync"], MODE_CODES["shift_close"]])
+    first = shift & (s["engagement"] == 0)
+    assert first.any(), "scenario has no up-shift"
+    seg = s["interface_mean_k"][first]
+    shift_rise = float(seg.max() - seg[0])
+    launch_rise = _rises(s)[0]
+    assert shift_rise < 0.1 * launch_rise, (shift_rise, launch_rise)
+    assert s["interface_mean_k"].max() < launch1["interface_mean_k"].max()
