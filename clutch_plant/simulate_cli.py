@@ -40,7 +40,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="number of load cycles (default 5, as the paper's section 5)")
     p.add_argument("--out", default=None, help="output directory (default results/<scenario>)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    p.add_argument("--controller", default="baseline", help="controller name (default baseline)")
+    p.add_argument("--controller", default="mmpc", help="controller name (default mmpc; baseline = PI comparator)")
     p.add_argument("--thermal", default=None, choices=THERMAL_KINDS,
                    help="thermal model (default: full if clutch_thermal provides it, else lumped)")
     return p

@@ -1,0 +1,458 @@
+"""One linear MPC as a sparse OSQP problem, built once, updated in place each step.
+
+Prediction model (one bank member, discrete time, sample ``dt_s``)::
+
+    x[k+1] = A x[k] + B u[k] + e            k = 0 .. N-1          (affine linearisation)
+
+Cost (OSQP form ``1/2 z' P z + q' z``)::
+
+    J = 1/2 sum_{k=1}^{N-1} (x[k]-r[k])' Q (x[k]-r[k])
+      + 1/2 (x[N]-r[N])' P_N (x[N]-r[N])                     (terminal, e.g. the DARE solution)
+      + 1/2 sum_{k=0}^{N-1} (u[k]-v[k])' R (u[k]-v[k])
+      + 1/2 sum_{k=0}^{N-1} (u[k]-u[k-1])' S (u[k]-u[k-1])   (u[-1] = input applied last step)
+      + sum_{k=1}^{N} sum_i ( rho1_i s[k,i] + 1/2 rho2_i s[k,i]^2 )
+      + 1/2 sum_{k=1}^{N-1} (x[k+1]-2x[k]+x[k-1])' W2 (x[k+1]-2x[k]+x[k-1])   (optional:
+        second differences of the states, e.g. the disc speed -> jerk)
+
+Constraints::
+
+    x[0] = x_meas                                               (equality)
+    x[k+1] - A x[k] - B u[k] = e                                (equality)
+    u_lo[k] <= u[k] <= u_hi[k]                                   (hard: stroke, torque vs speed)
+    du_lo <= u[k] - u[k-1] <= du_hi                              (hard: stroke rate, torque rate)
+    x[k,i] + s[k,i] >= soft_lo[k,i],  x[k,i] - s[k,i] <= soft_hi[k,i],  s >= 0    (soft)
+
+Only inputs are hard-constrained and ``u[-1]`` is clipped into the first box before the
+rate rows are formed, so ``u[k] = clip(u[-1])`` is always feasible: every QP has a
+solution whatever the measured state (the states are constrained only softly).  This is
+the sparse formulation of the OSQP documentation's MPC example (``examples/mpc.rst``),
+extended with an affine term, input-rate rows and slacks.
+
+Implementation:
+
+* The variables are scaled, ``x = D_x x~``, ``u = D_u u~`` (``D`` diagonal, typical
+  sizes in rad/s, m, N m) so that OSQP's absolute tolerance means the same thing for
+  every variable.
+* ``P`` and the sparsity pattern of the constraint matrix are built once.  ``A`` and
+  ``B`` are stored as dense blocks (structural entries even where a value is zero), so a
+  relinearisation only overwrites ``Ax`` (``OSQP.update(Ax=...)``, same pattern); every
+  step updates the vectors ``q``, ``l``, ``u`` only.
+* Warm start: the previous primal and dual solution shifted one stage (receding
+  horizon), from this member or from the member that solved last (same layout: the
+  bank switches members bumplessly); a "hold" guess after :meth:`reset_warm_start`.
+* The applied first input is projected onto the first box and rate interval (an ADMM
+  iterate meets the hard rows only to eps), so the hard input limits hold exactly.
+* ``solve()`` checks the status against :class:`osqp.SolverStatus` and returns
+  ``ok=False`` on anything but ``OSQP_SOLVED``; the caller (:mod:`clutch_tcu.mmpc`) then
+  applies the shifted previous plan.
+* :meth:`LinearMpc.condensed` returns the same QP with the states eliminated (dense
+  ``H``, ``f``, inequality rows), for the peer solver DAQP and for high-accuracy checks.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+__all__ = ["OsqpSettings", "MpcSolution", "LinearMpc"]
+
+_INF = np.inf
+
+
+@dataclass(frozen=True)
+class OsqpSettings:
+    """OSQP settings the MPC uses (values from ``config/tcu.yaml``)."""
+
+    eps_abs: float
+    eps_rel: float
+    max_iter: int
+    polishing: bool
+    rho: float
+    adaptive_rho_interval: int      # fixed interval: iterations do not depend on timing
+    check_termination: int
+
+    def as_kwargs(self) -> dict:
+        return dict(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
+                    polishing=self.polishing, rho=self.rho,
+                    adaptive_rho_interval=self.adaptive_rho_interval,
+                    check_termination=self.check_termination, warm_starting=True,
+                    verbose=False)
+
+
+@dataclass
+class MpcSolution:
+    """Result of one QP solve, in physical units."""
+
+    ok: bool                # status == OSQP_SOLVED
+    status: str             # OSQP's status text
+    u0: np.ndarray          # (nu,) first input of the plan
+    u_plan: np.ndarray      # (N, nu)
+    x_plan: np.ndarray      # (N+1, nx)
+    slack: np.ndarray       # (N, ns)
+    iterations: int
+    solve_time_s: float     # OSQP's own run time (setup-free: update + solve)
+    wall_time_s: float      # update + solve + Python overhead of this call
+
+
+class LinearMpc:
+    """Sparse tracking MPC of one bank member.
+
+    Parameters (physical units; shapes):
+        A (nx, nx), B (nx, nu), e (nx,): initial model (may be replaced with
+            :meth:`set_model`, which keeps the sparsity pattern).
+        horizon: N >= 1 prediction steps.
+        Q (nx, nx) state tracking weight (symmetric PSD), P_N (nx, nx) terminal weight,
+        R (nu, nu) input weight, S (nu, nu) input-rate weight.
+        soft_idx: indices of states with soft bounds; rho1, rho2 (ns,) slack weights
+            (linear, quadratic) per soft state.
+        x_scale (nx,), u_scale (nu,): typical magnitudes used to scale the variables.
+        settings: :class:`OsqpSettings`.
+    """
+
+    def __init__(self, A, B, e, horizon: int, Q, P_N, R, S, soft_idx, rho1, rho2,
+                 x_scale, u_scale, settings: OsqpSettings, W2=None):
+        A = np.asarray(A, float)
+        B = np.asarray(B, float)
+        self.nx, self.nu = B.shape
+        self.N = int(horizon)
+        if self.N < 1:
+            raise ValueError("horizon must be >= 1")
+        self.soft_idx = np.asarray(soft_idx, dtype=int).reshape(-1)
+        self.ns = self.soft_idx.size
+        self.dx = np.asarray(x_scale, float).reshape(self.nx)
+        self.du = np.asarray(u_scale, float).reshape(self.nu)
+        self.settings = settings
+        nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
+        Dx, Du = np.diag(self.dx), np.diag(self.du)
+        self.Q = np.asarray(Q, float)
+        self.P_N = np.asarray(P_N, float)
+        self.R = np.asarray(R, float)
+        self.S = np.asarray(S, float)
+        self.rho1 = np.asarray(rho1, float).reshape(ns)
+        self.rho2 = np.asarray(rho2, float).reshape(ns)
+        # scaled weights
+        Qs, PNs = Dx @ self.Q @ Dx, Dx @ self.P_N @ Dx
+        Rs, Ss = Du @ self.R @ Du, Du @ self.S @ Du
+        ds = self.dx[self.soft_idx]
+        self._rho1s = self.rho1 * ds
+        rho2s = self.rho2 * ds ** 2
+
+        # variable layout z = [x_0..x_N | u_0..u_{N-1} | s_1..s_N]
+        self.n_x = nx * (N + 1)
+        self.n_u = nu * N
+        self.n_s = ns * N
+        self.n = self.n_x + self.n_u + self.n_s
+        self._ix = 0
+        self._iu = self.n_x
+        self._is = self.n_x + self.n_u
+
+        # ---- cost Hessian (fixed) ----
+        Px = sp.block_diag([sp.csc_matrix((nx, nx))] + [Qs] * (N - 1) + [PNs])
+        if W2 is not None and N >= 2:
+            # second differences of the states over x_0..x_N (e.g. the disc speed: jerk)
+            D2 = (sp.eye(N - 1, N + 1) - 2 * sp.eye(N - 1, N + 1, k=1) + sp.eye(N - 1, N + 1, k=2))
+            Px = Px + sp.kron(D2.T @ D2, Dx @ np.asarray(W2, float) @ Dx)
+        Ru = sp.kron(sp.eye(N), Rs)
+        Dm = sp.eye(N) - sp.eye(N, k=-1)           # difference operator (u_k - u_{k-1})
+        Su = sp.kron(Dm.T @ Dm, Ss)
+        Ps = sp.diags(np.tile(rho2s, N)) if ns else sp.csc_matrix((0, 0))
+        P = sp.block_diag([Px, Ru + Su, Ps], format="csc")
+        self._P = sp.triu(P, format="csc")
+        self._Qs, self._PNs, self._Rs, self._Ss = Qs, PNs, Rs, Ss
+
+        # ---- constraint matrix: pattern built once, A/B entries are structural ----
+        rows, cols, vals = [], [], []
+        r = 0
+        # x_0 = x_meas
+        for i in range(nx):
+            rows.append(r + i); cols.append(self._ix + i); vals.append(1.0)
+        r += nx
+        self._row_dyn = r
+        self._ab_slots = []          # positions (in COO order) of A and B entries
+        for k in range(N):
+            for i in range(nx):
+                # -x_{k+1}
+                rows.append(r + i); cols.append(self._ix + (k + 1) * nx + i); vals.append(-1.0)
+            for i in range(nx):
+                for j in range(nx):
+                    self._ab_slots.append(len(vals))
+                    rows.append(r + i); cols.append(self._ix + k * nx + j); vals.append(0.0)
+                for j in range(nu):
+                    self._ab_slots.append(len(vals))
+                    rows.append(r + i); cols.append(self._iu + k * nu + j); vals.append(0.0)
+            r += nx
+        self._row_box = r
+        for k in range(N):
+            for j in range(nu):
+                rows.append(r); cols.append(self._iu + k * nu + j); vals.append(1.0); r += 1
+        self._row_rate = r
+        for k in range(N):
+            for j in range(nu):
+                rows.append(r); cols.append(self._iu + k * nu + j); vals.append(1.0)
+                if k > 0:
+                    rows.append(r); cols.append(self._iu + (k - 1) * nu + j); vals.append(-1.0)
+                r += 1
+        self._row_soft_lo = r
+        for k in range(N):
+            for m, i in enumerate(self.soft_idx):
+                rows.append(r); cols.append(self._ix + (k + 1) * nx + i); vals.append(1.0)
+                rows.append(r); cols.append(self._is + k * ns + m); vals.append(1.0)
+                r += 1
+        self._row_soft_hi = r
+        for k in range(N):
+            for m, i in enumerate(self.soft_idx):
+                rows.append(r); cols.append(self._ix + (k + 1) * nx + i); vals.append(1.0)
+                rows.append(r); cols.append(self._is + k * ns + m); vals.append(-1.0)
+                r += 1
+        self._row_slack = r
+        for k in range(N):
+            for m in range(ns):
+                rows.append(r); cols.append(self._is + k * ns + m); vals.append(1.0); r += 1
+        self.m = r
+        self._coo_vals = np.asarray(vals, float)
+        self.n_matrix_updates = -1          # the set-up call below is not an update
+        self._ab_slots = np.asarray(self._ab_slots, dtype=int)
+        # permutation COO order -> CSC data order (markers, no explicit zero is dropped)
+        marker = sp.coo_matrix((np.arange(1, len(vals) + 1, dtype=float), (rows, cols)),
+                               shape=(self.m, self.n)).tocsc()
+        marker.sort_indices()
+        self._perm = marker.data.astype(int) - 1
+        inv = np.empty_like(self._perm)
+        inv[self._perm] = np.arange(self._perm.size)
+        self._ab_csc = inv[self._ab_slots]             # CSC data positions of the A/B entries
+        self._Acsc = marker.copy()
+        self._Acsc.data = self._coo_vals[self._perm]
+
+        # ---- vectors ----
+        self._l = np.zeros(self.m)
+        self._u = np.zeros(self.m)
+        self._q = np.zeros(self.n)
+        self._l[self._row_slack:] = 0.0
+        self._u[self._row_slack:] = _INF
+        self._l[self._row_soft_hi:self._row_slack] = -_INF
+        self._u[self._row_soft_lo:self._row_soft_hi] = _INF
+        if ns:
+            self._q[self._is:] = np.tile(self._rho1s, N)
+
+        self._views()
+        self._shift_indices()
+        self.set_model(A, B, e, _setup=True)
+        self._solver = osqp.OSQP()
+        self._solver.setup(self._P, self._q, self._Acsc, self._l, self._u,
+                           **settings.as_kwargs())
+        self.last_solution: MpcSolution | None = None
+
+    # ------------------------------------------------------------------ model
+    def set_model(self, A, B, e, _setup: bool = False) -> None:
+        """Replace the prediction model (same sparsity pattern: only values change;
+        OSQP refactors its KKT matrix)."""
+        A = np.asarray(A, float)
+        B = np.asarray(B, float)
+        self.set_affine(e)
+        As = (A * self.dx[None, :]) / self.dx[:, None]
+        Bs = (B * self.du[None, :]) / self.dx[:, None]
+        block = np.hstack([As, Bs]).ravel()            # row-major (i, [A j.. | B j..])
+        self.n_matrix_updates += 1
+        self._As, self._Bs = As, Bs
+        self.A, self.B = A, B
+        self._Acsc.data[self._ab_csc] = np.tile(block, self.N)
+        if not _setup:
+            self._solver.update(Ax=self._Acsc.data)
+
+    def set_affine(self, e) -> None:
+        """Replace only the affine term ``e`` of the model (a vector: no refactorisation)."""
+        e = np.asarray(e, float).reshape(self.nx)
+        self.e = e
+        self._es = e / self.dx
+        r0, r1 = self._row_dyn, self._row_box
+        self._l[r0:r1] = np.tile(-self._es, self.N)
+        self._u[r0:r1] = self._l[r0:r1]
+
+    # ------------------------------------------------------------------ solve
+    def _shift_indices(self) -> None:
+        """Index maps that move a primal/dual solution one stage forward (last stage
+        repeated): the warm start of the next step (receding horizon)."""
+        nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
+
+        def shifted(start, width, stages):
+            k = np.minimum(np.arange(stages) + 1, stages - 1)
+            return (start + k[:, None] * width + np.arange(width)[None, :]).ravel()
+
+        self._zshift = np.concatenate([
+            shifted(0, nx, N + 1), shifted(self._iu, nu, N), shifted(self._is, ns, N)]).astype(int)
+        r_x0 = np.arange(nx)
+        self._yshift = np.concatenate([
+            r_x0, shifted(self._row_dyn, nx, N), shifted(self._row_box, nu, N),
+            shifted(self._row_rate, nu, N), shifted(self._row_soft_lo, ns, N),
+            shifted(self._row_soft_hi, ns, N), shifted(self._row_slack, ns, N)]).astype(int)
+        self._z_last = None
+        self._y_last = None
+
+    def reset_warm_start(self) -> None:
+        """Forget the previous solution (next solve starts from the hold guess)."""
+        self._z_last = None
+        self._y_last = None
+
+    def _views(self) -> None:
+        """Reshaped views of the q/l/u segments the per-step update writes into."""
+        nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
+        q, l, u = self._q, self._l, self._u
+        self._v_qx = q[nx:self.n_x].reshape(N, nx)
+        self._v_qu = q[self._iu:self._is].reshape(N, nu)
+        self._v_lbox = l[self._row_box:self._row_rate].reshape(N, nu)
+        self._v_ubox = u[self._row_box:self._row_rate].reshape(N, nu)
+        self._v_lrate = l[self._row_rate:self._row_soft_lo].reshape(N, nu)
+        self._v_urate = u[self._row_rate:self._row_soft_lo].reshape(N, nu)
+        self._v_lsoft = l[self._row_soft_lo:self._row_soft_hi].reshape(N, ns)
+        self._v_usoft = u[self._row_soft_hi:self._row_slack].reshape(N, ns)
+        self._idx = 1.0 / self.dx
+        self._idu = 1.0 / self.du
+        self._ids = 1.0 / self.dx[self.soft_idx]
+        self._mQsT = -self._Qs.T.copy()
+        self._mPNs = -self._PNs
+        self._mRsT = -self._Rs.T.copy()
+
+    def _fill(self, x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi, soft_lo, soft_hi):
+        nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
+        idx, idu = self._idx, self._idu
+        x_ref = np.asarray(x_ref, float)
+        xr = (x_ref if x_ref.shape == (N, nx) else np.broadcast_to(x_ref, (N, nx))) * idx
+        u_ref = np.asarray(u_ref, float)
+        vr = (u_ref if u_ref.shape == (N, nu) else np.broadcast_to(u_ref, (N, nu))) * idu
+        ulo = np.asarray(u_lo, float) * idu
+        uhi = np.asarray(u_hi, float) * idu
+        ulo0 = ulo[0] if ulo.ndim == 2 else ulo
+        uhi0 = uhi[0] if uhi.ndim == 2 else uhi
+        up = np.minimum(np.maximum(np.asarray(u_prev, float) * idu, ulo0), uhi0)
+        # state tracking: -Q r_k (k = 1..N-1), -P_N r_N; input tracking -R v_k; rate -S u_prev
+        np.matmul(xr, self._mQsT, out=self._v_qx)
+        self._v_qx[-1] = self._mPNs @ xr[-1]
+        np.matmul(vr, self._mRsT, out=self._v_qu)
+        self._v_qu[0] -= self._Ss @ up
+        x0s = np.asarray(x0, float) * idx
+        self._l[:nx] = x0s
+        self._u[:nx] = x0s
+        self._v_lbox[...] = ulo
+        self._v_ubox[...] = uhi
+        self._v_lrate[...] = np.asarray(du_lo, float) * idu
+        self._v_urate[...] = np.asarray(du_hi, float) * idu
+        self._v_lrate[0] += up
+        self._v_urate[0] += up
+        if ns:
+            self._v_lsoft[...] = np.asarray(soft_lo, float) * self._ids
+            self._v_usoft[...] = np.asarray(soft_hi, float) * self._ids
+        return up
+
+    def solve(self, x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi,
+              soft_lo=None, soft_hi=None, warm_from: "LinearMpc | None" = None) -> MpcSolution:
+        """Update the vectors and solve.
+
+        ``x_ref`` (N, nx) or (nx,): references r[1..N]; ``u_ref`` (N, nu) or (nu,);
+        ``u_prev`` (nu,): input applied last step; ``u_lo``/``u_hi`` (N, nu) or (nu,);
+        ``du_lo``/``du_hi`` (nu,): per-step input change bounds; ``soft_lo``/``soft_hi``
+        (N, ns) or (ns,) bounds of the soft states (``-inf``/``inf`` for none).
+        Warm start: the previous primal/dual solution shifted one stage, taken from
+        ``warm_from`` (another member with the same layout: bumpless switching) or from
+        this member; without either (first step after :meth:`reset_warm_start`) a
+        "hold" guess: ``x_k = x0``, ``u_k = u_prev``, zero slacks and duals.
+        """
+        t0 = time.perf_counter()
+        if soft_lo is None:
+            soft_lo = -_INF
+        if soft_hi is None:
+            soft_hi = _INF
+        up = self._fill(x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi, soft_lo, soft_hi)
+        s = self._solver
+        s.update(q=self._q, l=self._l, u=self._u)
+        src = warm_from if warm_from is not None else self
+        if src._z_last is not None and src.n == self.n and src.m == self.m:
+            s.warm_start(x=src._z_last[self._zshift], y=src._y_last[self._yshift])
+        else:
+            z = np.zeros(self.n)
+            z[:self.n_x] = np.tile(self._l[:self.nx], self.N + 1)
+            z[self._iu:self._is] = np.tile(up, self.N)
+            s.warm_start(x=z, y=np.zeros(self.m))
+        res = s.solve(raise_error=False)
+        ok = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+        if np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.y)):
+            # even an unfinished iterate is a better next start than the hold guess
+            self._z_last, self._y_last = res.x, res.y
+        else:
+            self._z_last = self._y_last = None
+        sol = self._unpack(res.x, ok, res.info.status, int(res.info.iter),
+                           float(res.info.run_time), 0.0)
+        # the applied input satisfies the hard rows exactly: project u0 (an ADMM iterate
+        # meets them only to eps) onto [u_lo, u_hi] and [u_prev + du_lo, u_prev + du_hi]
+        sol.u0 = self.project_first_input(sol.u0, up * self.du, u_lo, u_hi, du_lo, du_hi)
+        sol.wall_time_s = time.perf_counter() - t0
+        self.last_solution = sol
+        return sol
+
+    def project_first_input(self, u0, u_prev_clipped, u_lo, u_hi, du_lo, du_hi) -> np.ndarray:
+        """Clip ``u0`` into the intersection of the first box and the rate interval."""
+        lo0 = np.broadcast_to(np.asarray(u_lo, float), (self.N, self.nu))[0]
+        hi0 = np.broadcast_to(np.asarray(u_hi, float), (self.N, self.nu))[0]
+        lo = np.maximum(lo0, u_prev_clipped + np.asarray(du_lo, float))
+        hi = np.minimum(hi0, u_prev_clipped + np.asarray(du_hi, float))
+        return np.minimum(np.maximum(u0, lo), hi)
+
+    def _unpack(self, z, ok, status, iters, run_time, wall) -> MpcSolution:
+        nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
+        if z is None or not np.all(np.isfinite(z)):
+            z = np.full(self.n, np.nan)
+            ok = False
+        xp = z[:self.n_x].reshape(N + 1, nx) * self.dx
+        up = z[self._iu:self._is].reshape(N, nu) * self.du
+        sl = z[self._is:].reshape(N, ns) * (self.dx[self.soft_idx] if ns else 1.0)
+        return MpcSolution(ok=bool(ok), status=str(status), u0=up[0].copy(), u_plan=up,
+                           x_plan=xp, slack=sl, iterations=iters, solve_time_s=run_time,
+                           wall_time_s=wall)
+
+    # ------------------------------------------------------------------ peers
+    def qp_data(self):
+        """Current QP in OSQP form (scaled): ``P`` (upper), ``q``, ``A``, ``l``, ``u``."""
+        return self._P.copy(), self._q.copy(), self._Acsc.copy(), self._l.copy(), self._u.copy()
+
+    def condensed(self):
+        """The current QP with states eliminated (scaled variables ``w = [u~, s~]``).
+
+        Returns ``H, f, C, lo, hi, M, m0`` with ``min 1/2 w'Hw + f'w`` s.t.
+        ``lo <= C w <= hi`` and the stacked states ``x~[1..N] = M w + m0``.  Same
+        minimiser as the sparse problem (the equality rows are solved exactly).
+        """
+        nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
+        As, Bs, es = self._As, self._Bs, self._es
+        x0 = self._l[:nx]
+        nw = self.n_u + self.n_s
+        M = np.zeros((N * nx, nw))
+        m0 = np.zeros(N * nx)
+        xk = x0.copy()
+        for k in range(N):            # free response x_{k+1} = A x_k + e
+            xk = As @ xk + es
+            m0[k * nx:(k + 1) * nx] = xk
+        Apow = [np.eye(nx)]
+        for _ in range(N):
+            Apow.append(As @ Apow[-1])
+        for k in range(N):            # row block x_{k+1}
+            for j in range(k + 1):    # input u_j
+                M[k * nx:(k + 1) * nx, j * nu:(j + 1) * nu] = Apow[k - j] @ Bs
+        # full-space cost restricted: z = T w + t
+        T = np.zeros((self.n, nw))
+        t = np.zeros(self.n)
+        t[:nx] = x0
+        T[nx:self.n_x] = M
+        t[nx:self.n_x] = m0
+        T[self._iu:, :] = np.eye(nw)
+        Pfull = (self._P + sp.triu(self._P, k=1).T).toarray()
+        H = T.T @ Pfull @ T
+        f = T.T @ (Pfull @ t + self._q)
+        Aful = self._Acsc.toarray()[self._row_box:]
+        C = Aful @ T
+        off = Aful @ t
+        lo = self._l[self._row_box:] - off
+        hi = self._u[self._row_box:] - off
+        return 0.5 * (H + H.T), f, C, lo, hi, M, m0
