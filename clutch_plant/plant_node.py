@@ -1,0 +1,270 @@
+"""``plant_node``: vehicle, engine, actuator and clutch with the FULL thermal model as truth.
+
+A thin adapter over :class:`clutch_tcu.ros.cores.PlantCore` (which does per control
+period exactly what :func:`clutch_plant.simulator.simulate` does): command message ->
+:class:`PlantCommand` -> ``PlantCore.step`` -> messages.  No physics here.
+
+Publishes (layout: :mod:`clutch_tcu.ros.topics`): ``measurements`` (what a TCU measures:
+engine and disc speed, bearing position, ECU torque estimate), the truth topics
+``truth/driveline``, ``truth/clutch_state``, ``truth/<surface>_temp_<radius>``,
+``/clock`` (sim time), ``diagnostics`` and ``timing`` (wall-clock figures, the only
+non-deterministic topic), and the latched ``graph/parameters``.  Subscribes ``commands``.
+
+Modes (``graph.realtime``):
+
+* lockstep (default): publish step ``k``, wait for command ``k`` (``graph.lockstep_timeout_s``,
+  else hold the last command and count a missed deadline), integrate, repeat - as fast as
+  the graph answers, deterministic;
+* real time: a 100 Hz wall-clock loop (absolute deadlines); a command for step ``k`` that is
+  not in by the start of period ``k+1`` is a missed control deadline (the last command is held).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import yaml
+from rclpy.node import Node
+
+from clutch_plant.config import to_mapping
+from clutch_plant.params import PlantParams
+from clutch_tcu.interface import PlantCommand
+from clutch_tcu.ros import msgs as M
+from clutch_tcu.ros import topics as T
+from clutch_tcu.ros.graph_params import PlantGraphParams
+from clutch_tcu.ros.node_common import declare_run_params, node_main
+from clutch_tcu.ros.params import Block, declare_blocks, params_files
+
+NODE_NAME = "plant_node"
+BLOCKS = (Block(None, PlantParams, exclude=("graph",)), Block("graph", PlantGraphParams))
+
+
+def _percentile(values, q):
+    if not values:
+        return float("nan")
+    s = sorted(values)
+    i = min(len(s) - 1, max(0, int(round(q / 100.0 * (len(s) - 1)))))
+    return s[i]
+
+
+class PlantNode(Node):
+    def __init__(self, argv=None):
+        super().__init__(NODE_NAME)
+        from clutch_plant.scenario import load_scenario
+        from clutch_plant.simulate_cli import make_thermal
+        from clutch_tcu.ros.cores import PlantCore
+
+        files = params_files(sys.argv if argv is None else argv)
+        source = " + ".join(str(f) for f in files) or "<ros parameters>"
+        scenario_name, engagements = declare_run_params(self)
+        self.params, self.graph = declare_blocks(self, BLOCKS, source)
+        self.scenario = load_scenario(scenario_name)
+        thermal, kind = make_thermal(self.graph.truth_thermal_model, self.params)
+        self.core = PlantCore(self.scenario, self.params, thermal, engagements)
+        self.thermal_kind = kind
+
+        g = self.graph
+        qos = M.publisher_qos(g.qos_depth)
+        self.pub_clock = self.create_publisher(M.Clock, T.CLOCK, qos)
+        self.pub_meas = self.create_publisher(M.JointState, T.MEASUREMENTS, qos)
+        self.pub_drive = self.create_publisher(M.JointState, T.TRUTH_DRIVELINE, qos)
+        self.pub_state = self.create_publisher(M.JointState, T.TRUTH_CLUTCH_STATE, qos)
+        self.pub_temp = {t: self.create_publisher(M.Temperature, t, qos) for t in T.temp_topics("truth")}
+        self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
+        self.pub_timing = self.create_publisher(M.DiagnosticArray, T.TIMING, qos)
+        self.pub_params = self.create_publisher(M.String, T.PARAMETERS, M.latched_qos())
+        self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command,
+                                                M.subscriber_qos(g.qos_depth))
+        self._cmd = PlantCommand(0.0, 0.0, self.scenario.launch.gear)   # before any command: clutch open
+        self._cmd_stamp = -1
+        self.missed_deadlines = 0
+        self._consecutive_misses = 0
+        self.tcu_absent = False
+        self.step_wall_s: list[float] = []
+        self.jitter_s: list[float] = []
+        self.wait_s: list[float] = []
+
+    # -- callbacks -------------------------------------------------------------------------
+    def on_command(self, msg) -> None:
+        stamp, y_cmd, te_cmd, gear, _, _ = M.command_from_msg(msg)
+        if stamp < self._cmd_stamp:
+            return  # an old command (e.g. from a restarted TCU's backlog)
+        self._cmd_stamp = stamp
+        self._cmd = PlantCommand(y_cmd, te_cmd, gear)
+        if self.tcu_absent:
+            self.tcu_absent = False
+            self._consecutive_misses = 0
+
+    # -- publishing ------------------------------------------------------------------------
+    def publish_parameters(self) -> None:
+        doc = {"scenario": to_mapping(self.scenario), "plant": to_mapping(self.params),
+               "graph": to_mapping(self.graph), "engagements": self.core.engagements,
+               "truth_thermal_model": self.thermal_kind,
+               "control_period_ns": self.core.dt_ns, "total_steps": self.core.total_steps}
+        self.pub_params.publish(M.String(data=yaml.safe_dump(doc, sort_keys=True)))
+
+    def publish_measurement(self) -> None:
+        core = self.core
+        ns = core.stamp_ns()
+        self.pub_clock.publish(M.clock(ns))
+        self.pub_meas.publish(M.measurement_msg(core.measure(), ns))
+
+    def publish_sample(self, s) -> None:
+        ns = s.stamp_ns
+        self.pub_drive.publish(M.truth_driveline_msg(s.out, ns))
+        self.pub_state.publish(M.truth_clutch_state_msg(s, ns, self.missed_deadlines))
+        radial = (s.k + 1) % self.graph.radial_every_steps == 0 or self.core.done
+        for topic, msg in M.thermal_msgs(s.thermal, ns, "truth", radial):
+            self.pub_temp[topic].publish(msg)
+
+    def publish_diagnostics(self, level="ok", message="running") -> None:
+        core = self.core
+        ns = core.stamp_ns()
+        vals = {"step": core.k, "total_steps": core.total_steps, "engagement": core.engagement_of(min(core.k, core.total_steps - 1)),
+                "missed_deadlines": self.missed_deadlines, "tcu_absent": self.tcu_absent,
+                "mode": "realtime" if self.graph.realtime else "lockstep"}
+        self.pub_diag.publish(M.diagnostics_msg(ns, NODE_NAME, level, message, vals))
+
+    def publish_timing(self) -> None:
+        """Wall-clock figures over the last 1000 steps (over the whole run at the end)."""
+        n = None if self.core.done else -1000
+        w = self.step_wall_s[n:] if n else self.step_wall_s
+        j = self.jitter_s[n:] if n else self.jitter_s
+        ws = self.wait_s[n:] if n else self.wait_s
+        vals = {"step": self.core.k, "step_wall_p50_ms": _percentile(w, 50) * 1e3,
+                "step_wall_p99_ms": _percentile(w, 99) * 1e3,
+                "wait_p50_ms": _percentile(ws, 50) * 1e3,
+                "wait_p99_ms": _percentile(ws, 99) * 1e3,
+                "steps_in_figures": len(w),
+                # lateness of each tick after its absolute deadline, and period jitter
+                # |t_k - t_{k-1} - T| of the real-time loop (real-time mode only)
+                "lateness_p99_ms": _percentile(j, 99) * 1e3 if j else float("nan"),
+                "period_jitter_p99_ms": _percentile([abs(b - a) for a, b in zip(j, j[1:])], 99) * 1e3
+                if len(j) > 1 else float("nan"),
+                "missed_deadlines": self.missed_deadlines}
+        self.pub_timing.publish(M.diagnostics_msg(self.core.stamp_ns(), NODE_NAME, "ok", "timing", vals))
+
+    # -- loops -----------------------------------------------------------------------------
+    def _wait_for_graph(self, poller) -> bool:
+        g = self.graph
+        deadline = time.monotonic() + g.start_timeout_s
+
+        def ready():
+            return (self.count_subscribers(T.MEASUREMENTS) >= g.wait_for_subscribers
+                    and self.count_publishers(T.COMMANDS) >= 1)
+        while not ready():
+            if time.monotonic() > deadline:
+                self.get_logger().error(f"graph not complete after {g.start_timeout_s:g} s "
+                                        f"(measurements subscribers {self.count_subscribers(T.MEASUREMENTS)}"
+                                        f"/{g.wait_for_subscribers}, command publishers "
+                                        f"{self.count_publishers(T.COMMANDS)}/1)")
+                return False
+            poller.spin_once(0.05)
+            if poller.interrupted:
+                return False
+        end = time.monotonic() + g.start_settle_s
+        while time.monotonic() < end and not poller.interrupted:
+            poller.spin_once(min(0.05, end - time.monotonic()))
+        return not poller.interrupted
+
+    def _step(self, cmd_in_time: bool) -> None:
+        core = self.core
+        if not cmd_in_time:
+            self.missed_deadlines += 1
+            self._consecutive_misses += 1
+            if self._consecutive_misses >= self.graph.absent_after_misses and not self.tcu_absent:
+                self.tcu_absent = True
+                self.get_logger().warning(f"no command for {self._consecutive_misses} steps: TCU absent, "
+                                          "holding the last command")
+        else:
+            self._consecutive_misses = 0
+        t0 = time.perf_counter()
+        core.advance(self._cmd)
+        # measurement first: the TCU computes while the FE truth steps and the truth goes out
+        if not core.done:
+            self.publish_measurement()
+        else:
+            self.pub_clock.publish(M.clock(core.stamp_ns()))
+        sample = core.complete()
+        self.publish_sample(sample)
+        self.step_wall_s.append(time.perf_counter() - t0)
+        if core.k % self.graph.diagnostics_every_steps == 0 or core.done:
+            self.publish_diagnostics("ok" if not self.tcu_absent else "warn",
+                                     "finished" if core.done else
+                                     ("running" if not self.tcu_absent else "TCU absent: holding last command"))
+            self.publish_timing()
+
+    def run(self) -> int:
+        from clutch_tcu.ros.lockstep import Poller
+
+        poller = Poller(self, [(self.sub_cmd, self.on_command)])
+        try:
+            if not self._wait_for_graph(poller):
+                return 0 if poller.interrupted else 1
+            self.publish_parameters()
+            self.publish_diagnostics("ok", "started")
+            self.publish_measurement()
+            if self.graph.realtime:
+                self._run_realtime(poller)
+            else:
+                self._run_lockstep(poller)
+            if self.core.done:
+                self._finish()
+            return 0
+        finally:
+            poller.destroy()
+
+    def _run_lockstep(self, poller) -> None:
+        core, g = self.core, self.graph
+        while not core.done:
+            target = core.stamp_ns()
+            timeout = 0.0 if self.tcu_absent else g.lockstep_timeout_s
+            t0 = time.perf_counter()
+            got = poller.spin_until(lambda: self._cmd_stamp >= target, timeout) if timeout > 0 else \
+                (poller.spin_once(0.0), self._cmd_stamp >= target)[1]
+            if poller.interrupted:
+                return
+            self.wait_s.append(time.perf_counter() - t0)
+            self._step(got)
+
+    def _run_realtime(self, poller) -> None:
+        core = self.core
+        period_ns = core.dt_ns
+        t_next = time.monotonic_ns() + period_ns
+        while not core.done:
+            target = core.stamp_ns()
+            while True:
+                left = (t_next - time.monotonic_ns()) * 1e-9
+                if left <= 0.0:
+                    break
+                poller.spin_once(left)
+                if poller.interrupted:
+                    return
+            now = time.monotonic_ns()
+            self.jitter_s.append((now - t_next) * 1e-9)      # lateness after the deadline
+            poller.take_all()
+            self._step(self._cmd_stamp >= target)
+            t_next += period_ns
+
+    def _finish(self) -> None:
+        deadline = time.monotonic() + self.graph.finish_timeout_s
+        pubs = [self.pub_clock, self.pub_meas, self.pub_drive, self.pub_state, self.pub_diag,
+                self.pub_timing, *self.pub_temp.values()]
+        for p in pubs:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            try:
+                p.wait_for_all_acked(M.Duration(seconds=left))
+            except Exception:  # noqa: BLE001 - best effort; a reader that left is not an error
+                pass
+
+
+def main(argv=None) -> int:
+    argv = sys.argv if argv is None else argv
+    return node_main(NODE_NAME, lambda: PlantNode(argv), BLOCKS, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""Schema of the ROS-layer parameters (``config/graph.yaml``, key ``graph`` of each node).
+
+Only what the message layer needs: QoS depth, lockstep timeouts, start-up gate, fault
+detection thresholds and the TCU's safe state and conservative-friction fallback.  The
+physics parameters stay in ``plant.yaml`` / ``thermal.yaml`` / ``tcu.yaml``.  Values live
+only in YAML (``clutch_plant.config`` conventions); no field has a default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from clutch_plant.config import param
+
+__all__ = ["PlantGraphParams", "TcuGraphParams", "ThermalGraphParams", "GRAPH_KEY", "NODE_GRAPH_PARAMS"]
+
+#: key of the ROS-layer block inside each node's ``ros__parameters``
+GRAPH_KEY = "graph"
+
+
+@dataclass(frozen=True)
+class PlantGraphParams:
+    realtime: bool = param("-", "true: wall-clock 100 Hz HIL mode; false: sim-time lockstep")
+    truth_thermal_model: str = param("-", "thermal model of the plant's true temperatures: full | rom | lumped")
+    qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
+    wait_for_subscribers: int = param("-", "start only when the measurements topic has this many subscribers", 0, 16)
+    start_timeout_s: float = param("s", "wall time to wait for the graph before giving up", 0.0, 600.0, lo_open=True)
+    start_settle_s: float = param("s", "wall time between discovery complete and the first measurement "
+                                  "(lets every reader match the writers)", 0.0, 60.0)
+    lockstep_timeout_s: float = param("s", "wall time the plant waits for command k before holding the last one",
+                                      0.0, 60.0, lo_open=True)
+    absent_after_misses: int = param("-", "consecutive missed commands after which the plant stops waiting "
+                                     "(free-runs on the held command) until a command arrives", 1, 100000)
+    radial_every_steps: int = param("steps", "inner/outer radius temperatures are published every N steps", 1, 100000)
+    diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
+    finish_timeout_s: float = param("s", "wall time to wait for every subscriber to acknowledge the last step",
+                                    0.0, 600.0)
+
+    def _validate(self) -> None:
+        if self.truth_thermal_model not in ("full", "rom", "lumped"):
+            raise ValueError(f"truth_thermal_model: must be full, rom or lumped, got {self.truth_thermal_model!r}")
+
+
+@dataclass(frozen=True)
+class TcuGraphParams:
+    realtime: bool = param("-", "true: wall-clock HIL mode; false: sim-time lockstep")
+    controller: str = param("-", "controller (clutch_tcu.controllers): mmpc | baseline | mmpc_ambient")
+    qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
+    lockstep_timeout_s: float = param("s", "wall time the TCU waits for the observer's estimate k in lockstep",
+                                      0.0, 60.0, lo_open=True)
+    stale_measurement_periods: int = param("periods", "measurements older than this many control periods are "
+                                           "stale: safe state", 1, 5)
+    observer_stale_periods: int = param("periods", "observer estimates older than this are stale: conservative "
+                                        "friction fallback", 1, 100000)
+    lockstep_watchdog_s: float = param("s", "lockstep mode: wall time without measurements after which the "
+                                       "plant is declared lost (sim time stops with it)", 0.0, 600.0, lo_open=True)
+    fallback_facing_temp_k: float = param("K", "conservative facing temperature assumed without observer", 200.0, 1000.0)
+    fallback_cushion_temp_k: float = param("K", "conservative cushion temperature assumed without observer", 200.0, 1000.0)
+    safe_actuator_pos_m: float = param("m", "safe state: actuator position command (clutch open)", -1.0, 1.0)
+    safe_engine_torque_nm: float = param("N m", "safe state: engine torque request", -1000.0, 1000.0)
+    drop_command_fraction: float = param("-", "fault injection: fraction of command messages not sent", 0.0, 1.0)
+    drop_seed: int = param("-", "seed of the command-drop fault injection", 0, 2**31 - 1)
+    diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
+
+
+    def _validate(self) -> None:
+        from clutch_tcu.controllers import CONTROLLERS
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller: unknown controller {self.controller!r} "
+                             f"(available: {', '.join(sorted(CONTROLLERS))})")
+
+
+@dataclass(frozen=True)
+class ThermalGraphParams:
+    qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
+    radial_every_steps: int = param("steps", "inner/outer radius temperatures are published every N steps", 1, 100000)
+    diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
+
+
+NODE_GRAPH_PARAMS = {
+    "plant_node": PlantGraphParams,
+    "tcu_node": TcuGraphParams,
+    "thermal_node": ThermalGraphParams,
+}

@@ -1,0 +1,163 @@
+"""Start the graph's nodes as separate processes, each in its own process group (pure; no rclpy).
+
+* :func:`allocate_domain` picks a free ``ROS_DOMAIN_ID`` and holds an ``flock`` on it for the
+  run, so parallel runs (tests, benchmarks, users) never share a DDS domain; with
+  ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` discovery also stays on this host.
+* :class:`NodeProcess` runs ``python -m <module> --ros-args ...`` with ``process_group=0``:
+  a terminal's Ctrl-C reaches only ``clutch run``, which then stops every node group with
+  SIGINT, then SIGTERM, then SIGKILL (``ros2 run`` does not forward signals, so signalling a
+  group is the only reliable way to reach the Python process behind a wrapper).
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Mapping, Sequence
+
+__all__ = ["DomainLease", "allocate_domain", "node_env", "NodeProcess"]
+
+#: ROS_DOMAIN_ID range used for private runs (0 is the default domain users share;
+#: 101..232 is the upper valid range on Linux, REP 2000 / DDS port mapping)
+DOMAIN_RANGE = range(101, 233)
+
+
+class DomainLease:
+    """A ROS_DOMAIN_ID held by an ``flock`` until :meth:`release`."""
+
+    def __init__(self, domain_id: int, fd: int | None):
+        self.domain_id = domain_id
+        self._fd = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def _lock_dir() -> Path:
+    d = Path(tempfile.gettempdir()) / f"clutch_tcu_domains_{os.getuid()}"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def allocate_domain(requested: int | None = None) -> DomainLease:
+    """Lock a free domain id (``requested`` if given, else the first free one)."""
+    ids = [requested] if requested is not None else list(DOMAIN_RANGE)
+    if requested is None:
+        start = os.getpid() % len(ids)
+        ids = ids[start:] + ids[:start]
+    d = _lock_dir()
+    for i in ids:
+        fd = os.open(d / f"{i}.lock", os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN) and requested is None:
+                continue
+            if requested is not None:
+                # an explicitly requested id is used even if another run holds it
+                return DomainLease(requested, None)
+            raise
+        return DomainLease(i, fd)
+    raise RuntimeError("no free ROS_DOMAIN_ID in 101..232")
+
+
+def node_env(domain_id: int, base: Mapping[str, str] | None = None, *, localhost_only: bool = True) -> dict:
+    """Environment of a node process: private domain, localhost discovery, log dir set."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    if localhost_only:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    home = env.get("HOME") or tempfile.gettempdir()
+    env.setdefault("HOME", home)
+    env.setdefault("ROS_LOG_DIR", str(Path(home) / ".ros" / "log"))
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class NodeProcess:
+    """One node in its own process group; stderr captured to a file for error reporting."""
+
+    def __init__(self, name: str, module: str, ros_args: Sequence[str], env: Mapping[str, str],
+                 log_dir: Path, python: str | None = None, executable: str | None = None):
+        """``executable``: run that file (e.g. the ``ros2 run`` wrapper in ``lib/clutch_tcu``)
+        instead of ``python -m module``."""
+        self.name = name
+        self.log_path = Path(log_dir) / f"{name}.log"
+        if self.log_path.exists():          # a restart appends to the same log
+            self._log = open(self.log_path, "ab")
+        else:
+            self._log = open(self.log_path, "wb")
+        head = [executable] if executable else [python or sys.executable, "-m", module]
+        cmd = [*head, "--ros-args", "-r", f"__node:={name}", *ros_args]
+        self.cmd = cmd
+        self.proc = subprocess.Popen(cmd, env=dict(env), stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=subprocess.STDOUT, process_group=0)
+        self.pid = self.proc.pid
+
+    def poll(self) -> int | None:
+        return self.proc.poll()
+
+    def signal(self, sig: int) -> None:
+        try:
+            os.killpg(self.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def stop(self, timeout_s: float = 5.0) -> int:
+        """SIGINT the group, then SIGTERM, then SIGKILL; returns the exit code."""
+        for sig, wait_s in ((signal.SIGINT, timeout_s), (signal.SIGTERM, timeout_s), (signal.SIGKILL, 5.0)):
+            if self.proc.poll() is not None:
+                break
+            self.signal(sig)
+            try:
+                self.proc.wait(wait_s)
+            except subprocess.TimeoutExpired:
+                continue
+        # reap anything left in the group (e.g. a wrapper's child)
+        self.signal(signal.SIGKILL) if self.proc.poll() is None else None
+        rc = self.proc.wait()
+        self._log.close()
+        return rc
+
+    def wait(self, timeout_s: float | None = None) -> int | None:
+        try:
+            return self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def last_error_line(self) -> str:
+        """Last non-empty line of the node's output (its one-line error, if it refused to start)."""
+        try:
+            self._log.flush()
+            lines = [ln.strip() for ln in self.log_path.read_text(errors="replace").splitlines() if ln.strip()]
+        except OSError:
+            return ""
+        return lines[-1] if lines else ""
+
+
+def wait_any_exit(procs: Sequence[NodeProcess], timeout_s: float) -> NodeProcess | None:
+    """The first process found exited within ``timeout_s``, else None."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        for p in procs:
+            if p.poll() is not None:
+                return p
+        if time.monotonic() >= deadline:
+            return None
+        time.sleep(0.02)

@@ -1,0 +1,126 @@
+"""A light WaitSet poller for the lockstep loops (plant master loop, bag recorder).
+
+rclpy's executor rebuilds its wait set and runs generators per callback (about 100 us of
+CPU a message here); the plant's lockstep loop and the recorder instead wait on one
+``rcl`` wait set and take every ready message directly (about 20 us).  A SIGINT/SIGTERM
+guard condition wakes the wait, so Ctrl-C is never stuck in a wait.
+
+Lockstep protocol (docs/ros.md): the plant publishes measurements, truth and ``/clock``
+stamped ``k*dt``; the TCU answers with ``commands`` stamped ``k`` once it has measurement
+``k`` and the observer estimate ``k``; the observer turns command ``k`` (torque estimate x
+measured slip) into estimate ``k+1``; the plant steps when command ``k`` is in (or after
+``lockstep_timeout_s``, holding the last command).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.signals import SignalHandlerGuardCondition
+
+__all__ = ["Poller"]
+
+
+class Poller:
+    """Wait on a fixed set of subscriptions and dispatch each message to its handler."""
+
+    def __init__(self, node, subscriptions: list[tuple[object, Callable]], *, sigint: bool = True):
+        self.node = node
+        self.subs = list(subscriptions)
+        self._guard = SignalHandlerGuardCondition(context=node.context) if sigint else None
+        self._ws = _rclpy.WaitSet(len(self.subs), 1 if self._guard else 0, 0, 0, 0, 0,
+                                  node.context.handle)
+        self.interrupted = False
+
+    def take_all(self) -> int:
+        """Take every message already waiting on any subscription; returns how many."""
+        return sum(self._take(sub, handler) for sub, handler in self.subs)
+
+    def _take(self, sub, handler) -> int:
+        n = 0
+        while True:
+            with sub.handle:
+                got = sub.handle.take_message(sub.msg_type, sub.raw)
+            if got is None:
+                return n
+            handler(got[0])
+            n += 1
+
+    def spin_once(self, timeout_s: float) -> int:
+        """Wait up to ``timeout_s`` for messages, then take them from the ready subscriptions."""
+        ws = self._ws
+        ws.clear_entities()
+        for sub, _ in self.subs:
+            ws.add_subscription(sub.handle)
+        if self._guard is not None:
+            ws.add_guard_condition(self._guard.handle)
+        ws.wait(max(0, int(timeout_s * 1e9)))
+        if self._guard is not None and ws.get_ready_entities("guard_condition"):
+            self.interrupted = True
+        if not self.node.context.ok():
+            self.interrupted = True
+            return 0
+        ready = set(ws.get_ready_entities("subscription"))
+        n = 0
+        for sub, handler in self.subs:
+            if sub.handle.pointer in ready:
+                n += self._take(sub, handler)
+        return n
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """Dispatch messages until ``done()`` or the wall ``timeout_s`` passes or a signal."""
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            if self.interrupted or not self.node.context.ok():
+                self.interrupted = True
+                return False
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return done()
+            self.spin_once(min(left, 0.5))
+        return True
+
+    def destroy(self) -> None:
+        if self._guard is not None:
+            try:
+                self._guard.destroy()
+            except Exception:  # noqa: BLE001 - already gone at shutdown
+                pass
+            self._guard = None
+
+
+def spin_fast(node, tick_period_s: float | None = None, on_tick: Callable[[], None] | None = None) -> None:
+    """Run ``node``'s subscription callbacks from one wait set (see the module docstring).
+
+    Replaces ``rclpy.spin(node)`` for the graph's nodes: every subscription of the node
+    (its own and the ``/clock`` one of ``use_sim_time``) is served; ``on_tick`` is called
+    every ``tick_period_s`` of wall time (steady clock) instead of an rclpy timer.
+    Returns on SIGINT/SIGTERM or when the context is shut down.
+    """
+    poller = None
+    n_subs = -1
+    next_tick = time.monotonic() + (tick_period_s or 0.0)
+    try:
+        while node.context.ok():
+            subs = list(node.subscriptions)
+            if len(subs) != n_subs:
+                if poller is not None:
+                    poller.destroy()
+                poller = Poller(node, [(s, s.callback) for s in subs])
+                n_subs = len(subs)
+            timeout = 0.5
+            if tick_period_s:
+                timeout = max(0.0, min(timeout, next_tick - time.monotonic()))
+            poller.spin_once(timeout if timeout > 0 else 1e-6)
+            if poller.interrupted:
+                return
+            if tick_period_s and time.monotonic() >= next_tick:
+                next_tick += tick_period_s
+                if next_tick < time.monotonic():       # fell behind: no burst of catch-up ticks
+                    next_tick = time.monotonic() + tick_period_s
+                on_tick()
+    finally:
+        if poller is not None:
+            poller.destroy()

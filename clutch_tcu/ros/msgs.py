@@ -1,0 +1,195 @@
+"""Message <-> dataclass conversion and the QoS profiles of the graph (rclpy side).
+
+The layout of each message is documented in :mod:`clutch_tcu.ros.topics`.  Times are
+integer nanoseconds (``stamp_ns``); the control step ``k`` is stamped ``k * dt_ns``, so
+stamps are exact and two runs give identical bytes.  ``sensor_msgs/Temperature`` holds
+degrees Celsius by its definition: ``temp_c = temp_k - 273.15`` at this boundary only.
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from rclpy.duration import Duration  # noqa: F401  (re-exported for the nodes)
+from std_msgs.msg import String  # noqa: F401
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Temperature
+
+from clutch_tcu.interface import PlantOutput, TcuCommand, TcuMeasurement, ThermalState
+from clutch_tcu.ros import topics
+
+NAN = math.nan
+KELVIN_OFFSET = topics.KELVIN_OFFSET
+
+
+def publisher_qos(depth: int) -> QoSProfile:
+    """Reliable, KEEP_LAST ``depth``, transient-local (a recorder joining late still gets it)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def subscriber_qos(depth: int) -> QoSProfile:
+    """Reliable, KEEP_LAST ``depth``, volatile: a (re)started node takes only live data."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def recorder_qos(depth: int) -> QoSProfile:
+    """The recorder takes the publishers' history too (transient-local)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def latched_qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+# -- time --------------------------------------------------------------------------------
+
+def stamp(stamp_ns: int) -> Time:
+    return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+
+
+def stamp_ns(t: Time) -> int:
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def clock(stamp_ns_: int) -> Clock:
+    return Clock(clock=stamp(stamp_ns_))
+
+
+# -- joint-state helpers --------------------------------------------------------------------
+
+def _joint_state(stamp_ns_: int, rows, position, velocity, effort) -> JointState:
+    m = JointState()
+    m.header.stamp = stamp(stamp_ns_)
+    m.name = list(rows)
+    m.position = [float(v) for v in position]
+    m.velocity = [float(v) for v in velocity]
+    m.effort = [float(v) for v in effort]
+    return m
+
+
+def _rows(msg: JointState, expected) -> dict[str, int]:
+    idx = {n: i for i, n in enumerate(msg.name)}
+    missing = [r for r in expected if r not in idx]
+    if missing:
+        raise ValueError(f"JointState lacks row {missing[0]!r}")
+    return idx
+
+
+# -- measurements ---------------------------------------------------------------------------
+
+def measurement_msg(meas: TcuMeasurement, stamp_ns_: int) -> JointState:
+    return _joint_state(
+        stamp_ns_, topics.MEASUREMENT_ROWS,
+        position=[NAN, NAN, meas.actuator_pos_m, meas.gear],
+        velocity=[meas.omega_engine_rad_s, meas.omega_clutch_rad_s, NAN, NAN],
+        effort=[meas.engine_torque_nm, NAN, NAN, NAN])
+
+
+def measurement_from_msg(msg: JointState) -> TcuMeasurement:
+    i = _rows(msg, topics.MEASUREMENT_ROWS)
+    return TcuMeasurement(
+        t_s=stamp_ns(msg.header.stamp) * 1e-9,
+        omega_engine_rad_s=msg.velocity[i["engine"]],
+        omega_clutch_rad_s=msg.velocity[i["clutch_disc"]],
+        actuator_pos_m=msg.position[i["actuator"]],
+        engine_torque_nm=msg.effort[i["engine"]],
+        gear=int(round(msg.position[i["gearbox"]])))
+
+
+# -- truth ----------------------------------------------------------------------------------
+
+def truth_driveline_msg(out: PlantOutput, stamp_ns_: int) -> JointState:
+    return _joint_state(
+        stamp_ns_, topics.TRUTH_ROWS,
+        position=[NAN, NAN, NAN, out.actuator_pos_m, NAN, out.gear],
+        velocity=[out.omega_engine_rad_s, out.omega_clutch_rad_s, out.slip_rad_s, NAN,
+                  out.vehicle_speed_m_s, NAN],
+        effort=[out.engine_torque_nm, NAN, out.clutch_torque_nm, NAN, NAN, NAN])
+
+
+def truth_clutch_state_msg(sample, stamp_ns_: int, missed_deadlines: int) -> JointState:
+    """``sample``: :class:`clutch_tcu.ros.cores.PlantSample` (period means, counters)."""
+    out = sample.out
+    vals = [out.clutch_capacity_nm, sample.heat_power_w, sample.heat_flux_w_m2,
+            1.0 if out.locked else 0.0, out.vehicle_accel_m_s2, sample.engagement,
+            sample.clutch_energy_j, sample.engine_work_j, missed_deadlines]
+    n = len(vals)
+    return _joint_state(stamp_ns_, topics.CLUTCH_STATE_ROWS, vals, [NAN] * n, [NAN] * n)
+
+
+# -- commands -------------------------------------------------------------------------------
+
+def command_msg(cmd: TcuCommand, slip_meas_rad_s: float, stamp_ns_: int,
+                refs: tuple[float, float] = (NAN, NAN), mode_code: int = -1) -> JointState:
+    return _joint_state(
+        stamp_ns_, topics.COMMAND_ROWS,
+        position=[cmd.actuator_pos_cmd_m, NAN, cmd.gear_cmd, NAN, NAN, NAN, mode_code],
+        velocity=[NAN, NAN, NAN, slip_meas_rad_s, refs[0], refs[1], NAN],
+        effort=[NAN, cmd.engine_torque_cmd_nm, NAN, cmd.clutch_torque_est_nm, NAN, NAN, NAN])
+
+
+def command_from_msg(msg: JointState) -> tuple[int, float, float, int, float, float]:
+    """-> (stamp_ns, actuator_pos_cmd_m, engine_torque_cmd_nm, gear_cmd, torque_est_nm, slip_rad_s)."""
+    i = _rows(msg, topics.COMMAND_ROWS)
+    return (stamp_ns(msg.header.stamp), msg.position[i["actuator"]], msg.effort[i["engine"]],
+            int(round(msg.position[i["gearbox"]])), msg.effort[i["clutch"]], msg.velocity[i["clutch"]])
+
+
+# -- temperatures ---------------------------------------------------------------------------
+
+def temperature_msg(temp_k: float, stamp_ns_: int, frame_id: str) -> Temperature:
+    m = Temperature()
+    m.header.stamp = stamp(stamp_ns_)
+    m.header.frame_id = frame_id
+    m.temperature = float(temp_k) - KELVIN_OFFSET
+    m.variance = 0.0
+    return m
+
+
+def temperature_k(msg: Temperature) -> float:
+    return float(msg.temperature) + KELVIN_OFFSET
+
+
+def thermal_msgs(state: ThermalState, stamp_ns_: int, side: str, radial: bool):
+    """-> list of (topic, Temperature) for ``state``; mean radius always, inner/outer if ``radial``."""
+    out = []
+    for s in topics.SURFACES:
+        for r in topics.RADII:
+            if r != "mean" and not radial:
+                continue
+            value = getattr(state, topics.THERMAL_FIELDS[(s, r)])
+            out.append((topics.temp_topic(side, s, r),
+                        temperature_msg(value, stamp_ns_, f"clutch_{s}_{r}")))
+    return out
+
+
+# -- diagnostics ----------------------------------------------------------------------------
+
+LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN,
+          "error": DiagnosticStatus.ERROR, "stale": DiagnosticStatus.STALE}
+
+
+def diagnostics_msg(stamp_ns_: int, name: str, level: str, message: str, values: dict) -> DiagnosticArray:
+    st = DiagnosticStatus(level=LEVELS[level], name=name, message=message, hardware_id="clutch_tcu")
+    st.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()]
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp(stamp_ns_)
+    arr.status = [st]
+    return arr
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)

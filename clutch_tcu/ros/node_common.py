@@ -1,0 +1,96 @@
+"""What the three node modules share: run parameters, start-up validation, the main() shape.
+
+``main()`` of every node follows the Jazzy pattern (``demo_nodes_py`` talker)::
+
+    prevalidate --params-file YAML (one-line error, exit 2, before rcl parses it)
+    rclpy.init(args)
+    try:   node = Cls(); node.run()          # run() = rclpy.spin or the lockstep loop
+    except (KeyboardInterrupt, ExternalShutdownException): pass
+    finally: node.destroy_node(); rclpy.try_shutdown()
+
+A :class:`ConfigError` raised while the node declares/validates its parameters is
+printed as one line ``<node>: error: <file>: <field>: <what>`` with exit code 2.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from typing import Callable, Sequence
+
+from clutch_plant.config import ConfigError
+
+__all__ = ["RUN_PARAMS", "declare_run_params", "node_main", "ensure_log_dir"]
+
+#: parameters of a run (not physics): set by ``clutch run`` / the launch file with ``-p``
+RUN_PARAMS = {
+    "scenario": ("string", "scenario name (config/scenarios) or path to a scenario YAML"),
+    "engagements": ("integer", "number of load cycles (paper section 5: 5)"),
+}
+
+
+def declare_run_params(node) -> tuple[str, int]:
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+
+    d_sc = ParameterDescriptor(description=RUN_PARAMS["scenario"][1], read_only=True, dynamic_typing=True)
+    d_n = ParameterDescriptor(description=RUN_PARAMS["engagements"][1] + " [-]", read_only=True,
+                              dynamic_typing=True, additional_constraints="range [1, 1000]")
+    d_n.integer_range = [IntegerRange(from_value=1, to_value=1000, step=1)]
+    from rclpy.exceptions import InvalidParameterValueException
+    sc = node.declare_parameter("scenario", None, d_sc).value
+    try:
+        n = node.declare_parameter("engagements", None, d_n).value
+    except InvalidParameterValueException:
+        raise ConfigError("<ros parameters>: engagements: out of range (must be 1..1000)") from None
+    if not isinstance(sc, str) or not sc:
+        raise ConfigError("<ros parameters>: scenario: missing (set -p scenario:=NAME)")
+    if isinstance(n, bool) or not isinstance(n, int):
+        raise ConfigError(f"<ros parameters>: engagements: expected an integer, got {n!r}")
+    return sc, n
+
+
+def ensure_log_dir() -> None:
+    """rcl needs a writable log directory (the PyPI wheels: HOME or ROS_LOG_DIR)."""
+    if not os.environ.get("ROS_LOG_DIR"):
+        home = os.environ.get("HOME") or tempfile.gettempdir()
+        os.environ["ROS_LOG_DIR"] = os.path.join(home, ".ros", "log")
+
+
+def node_main(node_name: str, make_node: Callable[[], object], prevalidate_blocks, argv: Sequence[str] | None = None) -> int:
+    """Run one node; returns the exit code (2 = refused to start: bad parameters)."""
+    argv = list(sys.argv if argv is None else argv)
+    try:
+        from clutch_tcu.ros.params import prevalidate
+        prevalidate(argv, node_name, prevalidate_blocks, run_keys=RUN_PARAMS)
+    except ConfigError as exc:
+        print(f"{node_name}: error: {exc}", file=sys.stderr, flush=True)
+        return 2
+    ensure_log_dir()
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        rclpy.init(args=argv)
+    except Exception as exc:  # rcl's parse errors are multi-line: keep the first line
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"{node_name}: error: {first}", file=sys.stderr, flush=True)
+        return 2
+    node = None
+    rc = 0
+    try:
+        node = make_node()
+        rc = int(node.run() or 0)
+    except ConfigError as exc:
+        print(f"{node_name}: error: {exc}", file=sys.stderr, flush=True)
+        rc = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rc = 0
+    finally:
+        if node is not None:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - context may already be gone
+                pass
+        rclpy.try_shutdown()
+    return rc

@@ -1,0 +1,428 @@
+"""``clutch run SCENARIO [--engagements N] [--bag DIR] [--realtime]``: the node graph over DDS.
+
+Starts ``thermal_node``, ``tcu_node`` and ``plant_node`` as separate processes, each in
+its own process group, on a private ``ROS_DOMAIN_ID`` with localhost-only discovery
+(:mod:`clutch_tcu.ros.launcher`), records every topic into one rosbag2 (MCAP, metadata
+version 9, written by ``rosbags`` from the serialized messages, :mod:`.recorder`), shows
+a progress bar of simulated time on stderr, and prints the per-engagement summary read
+back from the bag (:mod:`clutch_analysis.bag`).
+
+SIGINT/SIGTERM: the nodes are stopped (SIGINT to each group, then SIGTERM, SIGKILL), the
+messages already received are written and the bag is closed - it opens and holds every
+message up to the stop; exit code 130 (SIGINT) or 143 (SIGTERM).  An existing bag
+directory, an unknown scenario or a node refusing its parameters: one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from clutch_plant.config import ConfigError, config_dir
+
+__all__ = ["add_parser", "run", "node_commands", "run_graph"]
+
+NODES = (
+    ("thermal_node", "clutch_thermal.thermal_node"),
+    ("tcu_node", "clutch_tcu.tcu_node"),
+    ("plant_node", "clutch_plant.plant_node"),
+)
+
+#: topic -> publishers the recorder must have discovered before the plant may start
+EXPECTED_PUBLISHERS = {
+    "/clock": 1, "commands": 1, "truth/driveline": 1, "truth/clutch_state": 1,
+    "truth/interface_temp_mean": 1, "observer/interface_temp_mean": 1, "observer/cushion_temp_mean": 1,
+    "diagnostics": 3, "timing": 2, "graph/parameters": 1,
+}
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "run", help="run a manoeuvre through the ROS 2 node graph and record a bag",
+        description="Run SCENARIO through plant_node, tcu_node and thermal_node (separate "
+                    "processes over DDS) and record every topic into a rosbag2 (MCAP).")
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help="shipped name (launch1, launch2, launch_upshift) or path to a scenario YAML")
+    p.add_argument("--engagements", "-n", type=int, default=5,
+                   help="number of load cycles (default 5, the paper's section 5)")
+    p.add_argument("--bag", default=None,
+                   help="bag directory to create (must not exist; default rosbag2_<scenario>_<time>)")
+    p.add_argument("--realtime", action="store_true",
+                   help="wall-clock 100 Hz HIL mode (default: deterministic sim-time lockstep)")
+    p.add_argument("--controller", default=None,
+                   help="controller of tcu_node (default graph.yaml: mmpc)")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID to use (default: a free private id in 101..232)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+                   help="extra ROS parameter for one node, e.g. tcu_node:graph.drop_command_fraction:=0.1")
+    p.add_argument("--ros2-run", action="store_true",
+                   help="start the nodes through the installed <prefix>/lib/clutch_tcu executables "
+                        "(what `ros2 run clutch_tcu <node>` starts) instead of `python -m`")
+    p.add_argument("--json", action="store_true", help="print the bag summary as JSON")
+    return p
+
+
+def _param_files(scenario) -> dict[str, list[Path]]:
+    cdir = config_dir()
+    plant_file = Path(scenario.plant_params_file) if scenario.plant_params_file else cdir / "plant.yaml"
+    graph = cdir / "graph.yaml"
+    return {
+        "plant_node": [plant_file, graph],
+        "tcu_node": [cdir / "tcu.yaml", graph],
+        "thermal_node": [cdir / "thermal.yaml", graph],
+    }
+
+
+def node_commands(scenario_arg: str, scenario, engagements: int, *, realtime: bool, controller: str | None,
+                  extra: dict[str, list[str]] | None = None, recorder: bool = True) -> dict[str, list[str]]:
+    """``--ros-args`` of each node (after ``python -m module``)."""
+    files = _param_files(scenario)
+    out = {}
+    for name, _ in NODES:
+        args = []
+        for f in files[name]:
+            args += ["--params-file", str(f)]
+        args += ["-p", f"scenario:={scenario_arg}", "-p", f"engagements:={engagements}"]
+        if name != "thermal_node":
+            args += ["-p", f"graph.realtime:={'true' if realtime else 'false'}"]
+        if name != "plant_node" and not realtime:
+            # the plant is the clock source (its stamps are sim time); the others follow /clock
+            args += ["-p", "use_sim_time:=true"]
+        if name == "plant_node" and recorder:
+            args += ["-p", "graph.wait_for_subscribers:=3"]
+        if name == "tcu_node" and controller:
+            args += ["-p", f"graph.controller:={controller}"]
+        for p in (extra or {}).get(name, []):
+            args += ["-p", p]
+        out[name] = args
+    return out
+
+
+class _Progress:
+    def __init__(self, total_s: float, enabled: bool):
+        self.total_s = total_s
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self._last_q = -1
+        self._t0 = time.monotonic()
+        self._last_draw = 0.0
+
+    def update(self, sim_s: float, force: bool = False) -> None:
+        if not self.enabled or self.total_s <= 0:
+            return
+        frac = min(1.0, max(0.0, sim_s / self.total_s))
+        wall = time.monotonic() - self._t0
+        rtf = sim_s / wall if wall > 0 else 0.0
+        if self.tty:
+            now = time.monotonic()
+            if not force and now - self._last_draw < 0.1:
+                return
+            self._last_draw = now
+            n = int(frac * 30)
+            sys.stderr.write(f"\r[{'#' * n}{'.' * (30 - n)}] {sim_s:7.2f}/{self.total_s:.2f} s sim  {rtf:5.1f}x ")
+            sys.stderr.flush()
+        else:
+            q = int(frac * 4)
+            if q > self._last_q or force:
+                self._last_q = q
+                sys.stderr.write(f"sim {sim_s:7.2f}/{self.total_s:.2f} s ({frac * 100:3.0f} %, {rtf:.1f}x real time)\n")
+                sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _parse_extra(items) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for it in items:
+        node, sep, rest = it.partition(":")
+        if not sep or ":=" not in rest or node not in dict(NODES):
+            raise ConfigError(f"--param: expected NODE:NAME:=VALUE with NODE in "
+                              f"{', '.join(n for n, _ in NODES)}, got {it!r}")
+        out.setdefault(node, []).append(rest)
+    return out
+
+
+class _Stop(Exception):
+    def __init__(self, signum):
+        self.signum = signum
+
+
+class GraphControl:
+    """Handed to ``on_progress``: kill or restart a node mid-run (fault tests)."""
+
+    def __init__(self, procs, start, node=None):
+        self.procs = procs
+        self._start = start
+        self.node = node
+        self.events: list[tuple[float, str, str]] = []
+        self.restart_expected: set[str] = set()
+
+    def kill(self, name: str, sig: int = signal.SIGKILL, restart_later: bool = False) -> None:
+        if restart_later:
+            self.restart_expected.add(name)
+        self.procs[name].signal(sig)
+        self.procs[name].wait(10.0)
+        self.events.append((time.monotonic(), "kill", name))
+
+    def restart(self, name: str) -> None:
+        old = self.procs[name]
+        if old.poll() is None:
+            old.stop()
+        self.procs[name] = self._start(name)
+        self.restart_expected.discard(name)
+        self.events.append((time.monotonic(), "restart", name))
+
+    def pause(self, name: str) -> None:
+        """SIGSTOP the node's group (in lockstep this freezes simulated time with the plant)."""
+        self.procs[name].signal(signal.SIGSTOP)
+        self.events.append((time.monotonic(), "pause", name))
+
+    def resume(self, name: str) -> None:
+        self.procs[name].signal(signal.SIGCONT)
+        self.events.append((time.monotonic(), "resume", name))
+
+    def log_count(self, name: str, text: str) -> int:
+        """How often ``text`` appears in the node's log (restarts append to the same log)."""
+        try:
+            return self.procs[name].log_path.read_text(errors="replace").count(text)
+        except OSError:
+            return 0
+
+    def subscriber_count(self, topic: str) -> int:
+        return self.node.count_subscribers(topic) if self.node is not None else 0
+
+
+def wrapper_executable(name: str) -> str:
+    """``<prefix>/lib/clutch_tcu/<name>``, found the way ``ros2 run`` does (AMENT_PREFIX_PATH)."""
+    prefix = None
+    if os.environ.get("AMENT_PREFIX_PATH"):
+        try:
+            from ament_index_python.packages import get_package_prefix
+            prefix = get_package_prefix("clutch_tcu")
+        except Exception:  # noqa: BLE001 - fall back to this interpreter's prefix
+            prefix = None
+    exe = Path(prefix or sys.prefix) / "lib" / "clutch_tcu" / name
+    if not exe.is_file():
+        raise ConfigError(f"{exe}: node executable not installed (pip install . installs lib/clutch_tcu/*)")
+    return str(exe)
+
+
+def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool = False,
+              controller: str | None = None, domain_id: int | None = None, progress: bool = True,
+              extra_params: dict[str, list[str]] | None = None, log_dir: Path | None = None,
+              on_progress=None, wrappers: bool = False, grace_s: float = 1.0) -> dict:
+    """Run the graph once; returns a dict with the outcome (raises ConfigError on bad input).
+
+    Keys: ``completed`` (bool), ``signal`` (None or signum), ``bag`` (path), ``messages``
+    (per topic), ``wall_s``, ``sim_s``, ``node_exit`` (per node), ``domain_id``.
+    ``on_progress(sim_s, ctl)`` is called from the loop with a :class:`GraphControl` (tests
+    use it to kill/restart nodes).  ``wrappers``: start the nodes through the installed
+    ``lib/clutch_tcu/<node>`` executables (what ``ros2 run`` starts) instead of ``python -m``.
+    A node that dies mid-run ends the run after ``grace_s`` more seconds of recording
+    (``completed`` False), so the survivors' reaction is in the bag.
+    """
+    from clutch_plant.scenario import load_scenario, scenario_plant_params
+    from clutch_tcu.ros.launcher import NodeProcess, allocate_domain, node_env
+
+    if engagements < 1:
+        raise ConfigError(f"--engagements: must be >= 1 (got {engagements})")
+    bag = Path(bag)
+    if bag.exists():
+        raise ConfigError(f"{bag}: --bag: exists already (rosbag2 directories are never overwritten)")
+    if not bag.parent.exists():
+        raise ConfigError(f"{bag}: --bag: parent directory does not exist")
+    scenario = load_scenario(scenario_arg)
+    pp = scenario_plant_params(scenario)
+    tc = pp.sim.control_period_s
+    n_steps = int(round(scenario.cycle_s / tc)) * engagements
+    total_s = n_steps * tc
+    cmds = node_commands(scenario_arg, scenario, engagements, realtime=realtime, controller=controller,
+                         extra=extra_params)
+
+    lease = allocate_domain(domain_id)
+    env = node_env(lease.domain_id)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "HOME", "ROS_LOG_DIR")})
+    log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="clutch_run_"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from clutch_tcu.ros import topics as T
+    from clutch_tcu.ros.lockstep import Poller
+    from clutch_tcu.ros.recorder import BagRecorder
+
+    stop = {"sig": None}
+
+    def on_signal(signum, frame):  # noqa: ARG001
+        stop["sig"] = signum
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    ctx_init = False
+    procs: dict[str, NodeProcess] = {}
+    recorder = None
+    node = None
+    poller = None
+    result = {"completed": False, "signal": None, "bag": str(bag), "domain_id": lease.domain_id,
+              "node_exit": {}, "log_dir": str(log_dir), "sim_s": 0.0, "total_s": total_s}
+    bar = _Progress(total_s, progress)
+    t_wall0 = time.monotonic()
+    cpu0 = time.process_time()
+    try:
+        rclpy.init(args=["--ros-args", "--log-level", "warn"], signal_handler_options=SignalHandlerOptions.NO)
+        ctx_init = True
+        node = rclpy.create_node("graph_recorder")
+        depth = 1000
+        # every topic but the measurements first: the plant starts stepping only when the
+        # recorder subscribes to the measurements, which it does once it has discovered every
+        # publisher of the graph (start gate below)
+        gated = {t: ty for t, ty in T.TOPIC_TYPES.items() if t != T.MEASUREMENTS}
+        recorder = BagRecorder(node, bag, gated, depth, custom={
+            "clutch_tcu.scenario": scenario.name, "clutch_tcu.engagements": str(engagements),
+            "clutch_tcu.mode": "realtime" if realtime else "lockstep"})
+        poller = Poller(node, recorder.subscriptions, sigint=False)
+        modules = dict(NODES)
+
+        def start(name):
+            return NodeProcess(name, modules[name], cmds[name], env, log_dir,
+                               executable=wrapper_executable(name) if wrappers else None)
+        for name, _ in NODES:
+            procs[name] = start(name)
+        ctl = GraphControl(procs, start, node)
+        last_ns = (n_steps) * int(round(tc * 1e9))
+        final_topics = [T.TRUTH_DRIVELINE, T.TRUTH_CLUTCH_STATE, T.temp_topic("observer", "interface", "mean")]
+        plant_done_at = None
+        dead: dict[str, tuple[float, int]] = {}
+        gate_open = False
+        while True:
+            if poller.spin_once(0.05):
+                # the recorder is not on the control path: let messages pile up a little
+                # and take them in batches (fewer wake-ups: ~3x less CPU per message)
+                time.sleep(0.005)
+            if not gate_open and all(node.count_publishers(t) >= n for t, n in EXPECTED_PUBLISHERS.items()):
+                recorder.add(T.MEASUREMENTS, T.TOPIC_TYPES[T.MEASUREMENTS])
+                poller.destroy()
+                poller = Poller(node, recorder.subscriptions, sigint=False)
+                gate_open = True
+            sim_s = recorder.last_stamp_ns.get(T.CLOCK, 0) * 1e-9
+            if sim_s > 0.0 and "t_first_step" not in result:
+                result["t_first_step"] = time.monotonic()
+                cpu_first, msgs_first = time.process_time(), recorder.total()
+            if sim_s >= total_s - 1e-9 and "t_last_step" not in result:
+                result["t_last_step"] = time.monotonic()
+                n_msgs = recorder.total() - msgs_first
+                result["recorder_cpu_per_msg_s"] = (time.process_time() - cpu_first) / max(n_msgs, 1)
+            result["sim_s"] = sim_s
+            bar.update(sim_s)
+            if on_progress is not None:
+                on_progress(sim_s, ctl)
+            if stop["sig"] is not None:
+                raise _Stop(stop["sig"])
+            now = time.monotonic()
+            for name, p in procs.items():
+                rc = p.poll()
+                if rc is None:
+                    dead.pop(name, None)          # running (again, after a restart)
+                    continue
+                if rc == 2 and sim_s == 0.0:
+                    raise ConfigError(p.last_error_line() or f"{name}: refused to start (exit 2)")
+                if name == "plant_node" and rc == 0:
+                    plant_done_at = plant_done_at or now
+                    continue
+                dead.setdefault(name, (now, rc))
+            # a node that died (and is not about to be restarted by the caller) ends the run
+            # after grace_s more seconds of recording, so the others' reaction is in the bag
+            expired = {n: rc for n, (t, rc) in dead.items() if now - t > grace_s and n not in ctl.restart_expected}
+            if expired:
+                result["node_exit"].update(expired)
+                break
+            if plant_done_at is not None:
+                complete = all(recorder.has_stamp(t, last_ns) for t in final_topics)
+                if complete or time.monotonic() - plant_done_at > 5.0:
+                    # take what is still in flight, then stop
+                    end = time.monotonic() + 0.3
+                    while time.monotonic() < end:
+                        poller.spin_once(0.05)
+                    result["completed"] = bool(recorder.has_stamp(T.TRUTH_DRIVELINE, last_ns))
+                    # simulated time over the wall time of the stepping alone (start-up excluded)
+                    run_wall = result.get("t_last_step", plant_done_at) - result.get("t_first_step", t_wall0)
+                    result["stepping_wall_s"] = run_wall
+                    result["stepping_rtf"] = sim_s / run_wall if run_wall > 0 else float("nan")
+                    break
+    except _Stop as s:
+        result["signal"] = s.signum
+        # take what already arrived, then stop the nodes and keep taking until they are gone
+        for p in procs.values():
+            p.signal(signal.SIGINT)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and any(p.poll() is None for p in procs.values()):
+            poller.spin_once(0.05)
+    finally:
+        for name, p in procs.items():
+            rc = p.stop(timeout_s=3.0)
+            result["node_exit"].setdefault(name, rc)
+        if poller is not None:
+            poller.take_all()
+            poller.destroy()
+        if recorder is not None:
+            recorder.close()
+            result["messages"] = dict(recorder.counts)
+        if node is not None:
+            node.destroy_node()
+        if ctx_init:
+            rclpy.try_shutdown()
+        bar.update(result["sim_s"], force=True)
+        bar.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+        lease.release()
+    result["wall_s"] = time.monotonic() - t_wall0
+    result["recorder_cpu_s"] = time.process_time() - cpu0
+    result["bag_bytes"] = sum(f.stat().st_size for f in bag.glob("*")) if bag.exists() else 0
+    return result
+
+
+def default_bag(scenario_name: str) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d_%H%M%S")
+    return Path(f"rosbag2_{Path(scenario_name).stem}_{stamp}")
+
+
+def run(args) -> int:
+    extra = _parse_extra(args.param)
+    bag = Path(args.bag) if args.bag else default_bag(args.scenario)
+    res = run_graph(args.scenario, args.engagements, bag, realtime=args.realtime, controller=args.controller,
+                    domain_id=args.domain_id, progress=not args.no_progress, extra_params=extra,
+                    wrappers=args.ros2_run)
+    n = sum(res.get("messages", {}).values())
+    if res["signal"] is not None:
+        name = signal.Signals(res["signal"]).name
+        print(f"clutch run: stopped by {name} at {res['sim_s']:.2f} s simulated; bag {bag} holds {n} messages",
+              file=sys.stderr)
+        return 128 + int(res["signal"])
+    if not res["completed"]:
+        bad = {k: v for k, v in res["node_exit"].items() if v not in (0, -2, -15)}
+        print(f"clutch run: error: the graph stopped at {res['sim_s']:.2f} s of {res['total_s']:.2f} s "
+              f"(node exit codes {bad or res['node_exit']}; logs in {res['log_dir']}); bag {bag} holds {n} messages",
+              file=sys.stderr)
+        return 1
+    print(f"clutch run: {args.scenario} x {args.engagements}: {res['sim_s']:.2f} s simulated in "
+          f"{res['wall_s']:.1f} s wall incl. start-up ({res.get('stepping_rtf', float('nan')):.1f}x real time "
+          f"while stepping), "
+          f"{n} messages -> {bag}", file=sys.stderr if args.json else sys.stdout)
+    try:
+        from clutch_analysis.analyze_cli import print_report
+        from clutch_analysis.bag import analyze_bag
+        print_report(analyze_bag(bag), as_json=args.json)
+    except ImportError:
+        pass
+    return 0

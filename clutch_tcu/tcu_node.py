@@ -1,0 +1,232 @@
+"""``tcu_node``: the TCU - the controller (mMPC by default) behind a thin ROS adapter.
+
+message -> :class:`TcuMeasurement` / :class:`ClutchTemps` -> :class:`clutch_tcu.ros.cores.TcuCore`
+``.step`` (controller + supervision) -> ``commands`` message.  No physics here.
+
+Subscribes ``measurements`` and the observer's ``observer/interface_temp_mean`` and
+``observer/cushion_temp_mean``; publishes ``commands`` (actuator and engine torque
+commands, its clutch torque estimate and the slip it measured), ``diagnostics`` and
+``timing``.
+
+* Lockstep: command ``k`` is computed when measurement ``k`` and estimate ``k`` are both
+  in.  If the estimate does not come within ``graph.lockstep_timeout_s`` (wall), the
+  observer is declared lost and the TCU falls back to conservative friction
+  (``graph.fallback_*``; the mMPC's ``'conservative'`` temperature model) and says so on
+  ``diagnostics`` (WARN) until estimates are back.
+* Real time: command ``k`` is computed on measurement ``k`` with the newest estimate not
+  older than ``graph.observer_stale_periods``.  A control-period timer counts periods
+  without a new measurement; at ``graph.stale_measurement_periods`` the TCU commands the
+  safe state (clutch open, engine to idle) every period and reports ERROR on
+  ``diagnostics`` with the count.
+* Fault injection for the HIL tests: ``graph.drop_command_fraction`` of the commands are
+  computed but not sent (seeded).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from rclpy.node import Node
+
+from clutch_tcu.interface import ClutchTemps
+from clutch_tcu.ros import msgs as M
+from clutch_tcu.ros import topics as T
+from clutch_tcu.ros.graph_params import TcuGraphParams
+from clutch_tcu.ros.node_common import declare_run_params, node_main
+from clutch_tcu.ros.params import Block, declare_blocks, params_files
+from clutch_tcu.tcu_params import TcuParams
+
+NODE_NAME = "tcu_node"
+BLOCKS = (Block(None, TcuParams, exclude=("graph",)), Block("graph", TcuGraphParams))
+
+
+class TcuNode(Node):
+    def __init__(self, argv=None):
+        super().__init__(NODE_NAME)
+        from clutch_plant.scenario import load_scenario, scenario_plant_params
+        from clutch_plant.simulator import MODE_CODES
+        from clutch_tcu.ros.cores import TcuCore, make_controller_for, period_ns
+
+        files = params_files(sys.argv if argv is None else argv)
+        source = " + ".join(str(f) for f in files) or "<ros parameters>"
+        scenario_name, engagements = declare_run_params(self)
+        self.tcu_params, self.graph = declare_blocks(self, BLOCKS, source)
+        self.scenario = load_scenario(scenario_name)
+        self.plant_params = scenario_plant_params(self.scenario)
+        self.controller = make_controller_for(self.graph.controller, self.scenario, self.plant_params,
+                                              self.tcu_params)
+        self.core = TcuCore(self.controller, self.scenario, self.plant_params, self.graph, engagements)
+        self.mode_codes = MODE_CODES
+        self.dt_ns = period_ns(self.plant_params.sim.control_period_s)
+        self.total_steps = self.core.n_ctrl * engagements
+
+        g = self.graph
+        qos = M.publisher_qos(g.qos_depth)
+        sub_qos = M.subscriber_qos(g.qos_depth)
+        self.pub_cmd = self.create_publisher(M.JointState, T.COMMANDS, qos)
+        self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
+        self.pub_timing = self.create_publisher(M.DiagnosticArray, T.TIMING, qos)
+        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos)
+        self.sub_est = [
+            self.create_subscription(M.Temperature, T.temp_topic("observer", s, "mean"),
+                                     self._on_estimate(s), sub_qos)
+            for s in T.SURFACES]
+        # wall-clock (steady) ticks, served by spin_fast: the control period in real time,
+        # a fraction of the lockstep timeout in lockstep
+        if g.realtime:
+            self.tick_period_s, self.on_tick = self.plant_params.sim.control_period_s, self.on_period
+        else:
+            self.tick_period_s, self.on_tick = min(0.05, g.lockstep_timeout_s / 5.0), self.on_lockstep_timer
+
+        self._est: dict[int, dict[str, float]] = {}
+        self.latest_est_k = -10**9
+        self.latest_est: ClutchTemps | None = None
+        self.observer_absent = False
+        self.pending = None                 # (k, meas, wall_s)
+        self.last_k = -1
+        self.last_meas = None
+        self.last_meas_wall = None
+        self.periods_without_meas = 0
+        self.finished = False
+        self._last_status = None
+        self.step_times: list[float] = []
+        self.get_logger().info(f"TCU ready ({g.controller}): waiting for measurements")
+
+    # -- inputs ----------------------------------------------------------------------------
+    def on_measurement(self, msg) -> None:
+        meas = M.measurement_from_msg(msg)
+        k = M.stamp_ns(msg.header.stamp) // self.dt_ns
+        if k <= self.last_k:
+            return
+        if self.pending is not None and not self.graph.realtime:
+            # the plant moved on without our command: it gave up waiting for us because the
+            # observer's estimate did not come - declare the observer lost now
+            self._observer_lost(self.pending[0])
+        self.last_meas = meas
+        self.last_meas_wall = time.monotonic()
+        self.periods_without_meas = 0
+        if self.graph.realtime:
+            self.compute(k, meas, self._estimate_for(k))
+        else:
+            self.pending = (k, meas, time.monotonic())
+            self._try_compute()
+
+    def _on_estimate(self, surface):
+        def cb(msg):
+            ns = M.stamp_ns(msg.header.stamp)
+            d = self._est.setdefault(ns, {})
+            d[surface] = M.temperature_k(msg)
+            if len(d) == len(T.SURFACES):
+                k = ns // self.dt_ns
+                if k >= self.latest_est_k:
+                    self.latest_est_k = k
+                    self.latest_est = ClutchTemps(d["interface"], d["cushion"])
+                if self.observer_absent:
+                    self.observer_absent = False
+                    self.get_logger().info(f"observer estimates back at step {k}")
+                for old in [s for s in self._est if s < ns - 100 * self.dt_ns]:
+                    del self._est[old]
+                if not self.graph.realtime:
+                    self._try_compute()
+        return cb
+
+    def _estimate_for(self, k: int) -> ClutchTemps | None:
+        d = self._est.get(k * self.dt_ns)
+        if d is not None and len(d) == len(T.SURFACES):
+            return ClutchTemps(d["interface"], d["cushion"])
+        if self.latest_est is not None and k - self.latest_est_k <= self.graph.observer_stale_periods:
+            return self.latest_est
+        return None
+
+    def _try_compute(self) -> None:
+        if self.pending is None:
+            return
+        k, meas, _ = self.pending
+        d = self._est.get(k * self.dt_ns)
+        if d is not None and len(d) == len(T.SURFACES):
+            self.compute(k, meas, ClutchTemps(d["interface"], d["cushion"]))
+        elif self.observer_absent:
+            self.compute(k, meas, self._estimate_for(k))
+
+    # -- timers ----------------------------------------------------------------------------
+    def on_lockstep_timer(self) -> None:
+        now = time.monotonic()
+        if self.pending is not None and now - self.pending[2] > self.graph.lockstep_timeout_s:
+            self._observer_lost(self.pending[0])
+            k, meas, _ = self.pending
+            self.compute(k, meas, self._estimate_for(k))
+        if (not self.finished and not self.core.safe and self.last_meas_wall is not None
+                and now - self.last_meas_wall > self.graph.lockstep_watchdog_s):
+            self.enter_safe(self.last_k + 1, f"{now - self.last_meas_wall:.2f} s wall")
+
+    def _observer_lost(self, k: int) -> None:
+        if not self.observer_absent:
+            self.observer_absent = True
+            self.get_logger().warning(f"no observer estimate for step {k} within "
+                                      f"{self.graph.lockstep_timeout_s:g} s: conservative friction")
+
+    def on_period(self) -> None:
+        """Real time: one tick per control period; stale measurements -> safe state."""
+        if self.last_meas is None or self.finished:
+            return
+        self.periods_without_meas += 1
+        n = self.periods_without_meas
+        if n >= self.graph.stale_measurement_periods:
+            self.enter_safe(self.last_k + n, f"{n} control periods", periods=n)
+
+    def enter_safe(self, k: int, age: str, periods: int | None = None) -> None:
+        first = not self.core.safe
+        cmd = self.core.safe_command(self.last_meas, self.last_meas.gear if self.last_meas else 0)
+        self.pub_cmd.publish(M.command_msg(cmd, math.nan, k * self.dt_ns,
+                                           mode_code=self.mode_codes.get("safe", -1)))
+        if first:
+            self.get_logger().error(f"measurements stale for {age}: safe state")
+        st = self.core.status(periods)
+        vals = {"step": k, "safe": True, "stale_for": age}
+        if periods is not None:
+            vals["stale_periods"] = periods
+        self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, NODE_NAME, st.level, st.message, vals))
+
+    # -- the step --------------------------------------------------------------------------
+    def compute(self, k: int, meas, temps) -> None:
+        self.pending = None
+        self.last_k = k
+        t0 = time.perf_counter()
+        cmd = self.core.step(k, meas, temps)
+        self.step_times.append(time.perf_counter() - t0)
+        slip = meas.omega_engine_rad_s - meas.omega_clutch_rad_s
+        refs = getattr(self.controller, "last_reference", (math.nan, math.nan))
+        if not self.core.drop_this_command():
+            self.pub_cmd.publish(M.command_msg(cmd, slip, k * self.dt_ns, refs=tuple(refs),
+                                               mode_code=self.mode_codes.get(cmd.mode, -1)))
+        if k >= self.total_steps - 1:
+            self.finished = True
+        st = self.core.status()
+        changed = (st.level, st.message) != self._last_status
+        if changed or k % self.graph.diagnostics_every_steps == 0 or self.finished:
+            self._last_status = (st.level, st.message)
+            vals = {"step": k, "mode": cmd.mode, "controller": self.graph.controller,
+                    "observer_fallback": self.core.fallback, "fallback_steps": self.core.n_fallback_steps,
+                    "commands_dropped": self.core.n_dropped}
+            self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, NODE_NAME, st.level, st.message, vals))
+            w = sorted(self.step_times[-1000:])
+            self.pub_timing.publish(M.diagnostics_msg(k * self.dt_ns, NODE_NAME, "ok", "timing", {
+                "step": k, "controller_step_p50_ms": w[len(w) // 2] * 1e3,
+                "controller_step_p99_ms": w[min(len(w) - 1, int(0.99 * (len(w) - 1) + 0.5))] * 1e3,
+                "controller_step_last_ms": self.step_times[-1] * 1e3}))
+
+    def run(self) -> int:
+        from clutch_tcu.ros.lockstep import spin_fast
+        spin_fast(self, self.tick_period_s, self.on_tick)
+        return 0
+
+
+def main(argv=None) -> int:
+    argv = sys.argv if argv is None else argv
+    return node_main(NODE_NAME, lambda: TcuNode(argv), BLOCKS, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""``thermal_node``: the thermal observer - the reduced FE model driven by what the TCU knows.
+
+``commands`` message (the TCU's clutch torque estimate and the slip it measured) ->
+:class:`clutch_tcu.ros.cores.ObserverCore` ``.on_command`` (ROM step with the estimated flux
+per contact pair ``|T_est omega_sl| / (n_pairs A)``, eq. (4) and section 4) ->
+``observer/<surface>_temp_<radius>`` (``sensor_msgs/Temperature``) stamped ``k+1``.
+It never subscribes to a truth topic.
+
+The first measurement it sees (``measurements`` stamp ``k0``) makes it publish its
+current state stamped ``k0``: at start that is the initial estimate the TCU needs for
+step 0; after a restart mid-manoeuvre it is how the observer rejoins (from the initial
+temperature: the history is lost with the process).  Lost commands are bridged with the
+last torque and slip held (:class:`ObserverCore`).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rclpy.node import Node
+
+from clutch_tcu.ros import msgs as M
+from clutch_tcu.ros import topics as T
+from clutch_tcu.ros.graph_params import ThermalGraphParams
+from clutch_tcu.ros.node_common import declare_run_params, node_main
+from clutch_tcu.ros.params import Block, declare_blocks, params_files
+from clutch_thermal.params import ThermalParams
+
+NODE_NAME = "thermal_node"
+BLOCKS = (Block(None, ThermalParams, exclude=("graph",)), Block("graph", ThermalGraphParams))
+
+
+class ThermalNode(Node):
+    def __init__(self, argv=None):
+        super().__init__(NODE_NAME)
+        from clutch_plant.scenario import load_scenario, scenario_plant_params
+        from clutch_thermal import make_model
+        from clutch_tcu.ros.cores import ObserverCore, period_ns
+
+        files = params_files(sys.argv if argv is None else argv)
+        source = " + ".join(str(f) for f in files) or "<ros parameters>"
+        scenario_name, self.engagements = declare_run_params(self)
+        self.thermal_params, self.graph = declare_blocks(self, BLOCKS, source)
+        self.scenario = load_scenario(scenario_name)
+        self.plant_params = scenario_plant_params(self.scenario)
+        rom = make_model("rom", params=self.thermal_params, plant_params=self.plant_params)
+        self.core = ObserverCore(rom, self.plant_params)
+        self.dt_ns = period_ns(self.plant_params.sim.control_period_s)
+        self.total_steps = int(round(self.scenario.cycle_s / self.plant_params.sim.control_period_s)) * self.engagements
+
+        g = self.graph
+        qos = M.publisher_qos(g.qos_depth)
+        sub_qos = M.subscriber_qos(g.qos_depth)
+        self.pub_temp = {t: self.create_publisher(M.Temperature, t, qos) for t in T.temp_topics("observer")}
+        self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
+        self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command, sub_qos)
+        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos)
+        self.joined = False
+        self._matched = False
+        self.get_logger().info("observer ready: waiting for measurements")
+
+    def on_tick(self) -> None:
+        """Say once when the estimates have readers (TCU + recorder): a restart has rejoined."""
+        if not self._matched:
+            n = self.pub_temp[T.temp_topic("observer", "interface", "mean")].get_subscription_count()
+            if n >= 2:
+                self._matched = True
+                self.get_logger().info(f"observer matched: estimates have {n} subscribers")
+
+    def publish_estimate(self, k: int, radial: bool) -> None:
+        # mean radius last: the TCU waits for interface+cushion mean of stamp k
+        for topic, msg in sorted(M.thermal_msgs(self.core.state, k * self.dt_ns, "observer", radial),
+                                 key=lambda tm: tm[0].endswith("_mean")):
+            self.pub_temp[topic].publish(msg)
+
+    def _join(self, k0: int) -> None:
+        """First message seen (a fresh start at k0 = 0, or a restart mid-manoeuvre)."""
+        self.joined = True
+        self.core.last_k = k0 - 1        # no history before k0: the state starts from initial_temp_k
+        self.pub_diag.publish(M.diagnostics_msg(k0 * self.dt_ns, NODE_NAME, "ok",
+                                                "observer joined" if k0 == 0 else f"observer rejoined at step {k0}",
+                                                {"step": k0}))
+
+    def on_measurement(self, msg) -> None:
+        if self.joined:
+            return
+        k0 = M.stamp_ns(msg.header.stamp) // self.dt_ns
+        self._join(k0)
+        self.publish_estimate(k0, radial=True)      # the estimate command k0 is waiting for
+
+    def on_command(self, msg) -> None:
+        stamp, _, _, _, torque_est, slip = M.command_from_msg(msg)
+        k = stamp // self.dt_ns
+        if not self.joined:
+            self._join(k)
+        gaps = self.core.n_gap_steps
+        est = self.core.on_command(k, torque_est, slip)
+        if est is None:
+            return
+        k1 = k + 1
+        radial = k1 % self.graph.radial_every_steps == 0 or k1 >= self.total_steps
+        self.publish_estimate(k1, radial)
+        if k1 % self.graph.diagnostics_every_steps == 0 or self.core.n_gap_steps != gaps:
+            level = "ok" if self.core.n_gap_steps == 0 else "warn"
+            text = "estimating" if level == "ok" else f"{self.core.n_gap_steps} periods without command bridged"
+            self.pub_diag.publish(M.diagnostics_msg(k1 * self.dt_ns, NODE_NAME, level, text, {
+                "step": k1, "gap_steps": self.core.n_gap_steps,
+                "heat_flux_est_w_m2": self.core.heat_flux_w_m2(torque_est, slip)}))
+
+    def run(self) -> int:
+        from clutch_tcu.ros.lockstep import spin_fast
+        spin_fast(self, 0.1, self.on_tick)
+        return 0
+
+
+def main(argv=None) -> int:
+    argv = sys.argv if argv is None else argv
+    return node_main(NODE_NAME, lambda: ThermalNode(argv), BLOCKS, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,42 @@
+# ROS-layer parameters of the node graph (issue #5): QoS, lockstep, fault handling.
+# Schema (units, ranges, meaning): clutch_tcu/ros/graph_params.py.  The physics is in
+# plant.yaml / thermal.yaml / tcu.yaml; this file only says how the nodes talk.
+# `clutch run` passes it to every node with --params-file (after the node's own file) and
+# overrides graph.realtime, graph.controller and graph.wait_for_subscribers from its options.
+plant_node:
+  ros__parameters:
+    graph:
+      realtime: false               # [-] default sim-time lockstep (deterministic); `clutch run --realtime` sets true
+      truth_thermal_model: full     # [-] issue #5: the plant's true temperatures come from the FULL FE model
+      qos_depth: 1000               # [messages] 1 kHz needs ~100 (brief); 1000 = 1 s of lockstep steps of headroom for the recorder
+      wait_for_subscribers: 2       # [-] TCU + observer; `clutch run` adds its recorder (3)
+      start_timeout_s: 60.0         # [s] node start-up (python + imports + FE factorisation) is 2-10 s on a loaded 2-core box
+      start_settle_s: 0.5           # [s] DDS endpoint matching after the graph is discovered (measured < 0.1 s here)
+      lockstep_timeout_s: 0.5       # [s] a lockstep step takes ~1 ms; 0.5 s only expires on a lost message or a dead TCU
+      absent_after_misses: 5        # [-] 5 lost commands in a row = TCU gone: stop waiting (hold) until it is back
+      radial_every_steps: 10        # [steps] inner/outer radii at 10 Hz (Fig. 16 curves; mean radius every step); halves the messages per step
+      diagnostics_every_steps: 10   # [steps] 10 Hz diagnostics (REP 107-style status rate)
+      finish_timeout_s: 10.0        # [s] wait for every reader to acknowledge the last step before exit
+tcu_node:
+  ros__parameters:
+    graph:
+      realtime: false               # [-] as plant_node
+      controller: mmpc              # [-] issue #5: the TCU runs the mMPC (issue #4); `clutch run --controller`
+      qos_depth: 1000               # [messages] as plant_node
+      lockstep_timeout_s: 0.2       # [s] wait this long for the observer before falling back; < plant_node's 0.5 s, so the plant still gets the command
+      stale_measurement_periods: 3  # [periods] issue #5: stale data detected within 5 control periods (3 + one timer tick)
+      observer_stale_periods: 3     # [periods] an estimate older than 30 ms is not used (ROM step 10 ms, thermal.yaml)
+      lockstep_watchdog_s: 2.0      # [s] sim time stops with the plant: wall-clock watchdog, > any start-up hiccup
+      fallback_facing_temp_k: 573.15   # [K] 300 degC: beyond the 250 degC knee of the paper's Fig. 2 (mu falls), same as the mMPC's 'conservative' model
+      fallback_cushion_temp_k: 473.15  # [K] 200 degC cushion spring, the mMPC's 'conservative' model (clutch_tcu/mmpc.py)
+      safe_actuator_pos_m: 0.0      # [m] y = 0: clutch fully open (config/plant.yaml convention)
+      safe_engine_torque_nm: 0.0    # [N m] no torque request (controllers with their own safe_command hold idle instead)
+      drop_command_fraction: 0.0    # [-] fault injection off (the HIL test sets 0.1)
+      drop_seed: 1                  # [-] reproducible drops
+      diagnostics_every_steps: 10   # [steps] 10 Hz
+thermal_node:
+  ros__parameters:
+    graph:
+      qos_depth: 1000               # [messages] as plant_node
+      radial_every_steps: 10        # [steps] as plant_node
+      diagnostics_every_steps: 10   # [steps] 10 Hz

@@ -1,0 +1,67 @@
+"""``ros2 launch clutch_tcu clutch_graph.launch.py scenario:=launch1 engagements:=5``
+
+The node graph of issue #5 for users of a sourced ROS 2 Jazzy install (colcon build):
+``plant_node`` (vehicle/driveline + FE truth, publishes /clock), ``tcu_node`` (mMPC) and
+``thermal_node`` (ROM observer), each with its own YAML (``config/<node>.yaml``) and the
+ROS-layer ``config/graph.yaml``.  ``record:=true`` adds ``ros2 bag record`` (MCAP) of
+every topic; the plant then also waits for the recorder before its first step.  The
+launch ends when the plant has run the manoeuvre.
+
+Without ROS 2 installed (the pip ``.venv``), ``clutch run`` does the same with its own
+process-group launcher and a rosbags writer (``clutch_tcu/ros/run_cli.py``).
+"""
+
+from launch import LaunchDescription
+from launch.actions import (DeclareLaunchArgument, EmitEvent, ExecuteProcess, RegisterEventHandler)
+from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+
+def generate_launch_description():
+    pkg = "clutch_tcu"
+    cfg = PathJoinSubstitution([FindPackageShare(pkg), "config"])
+    scenario = LaunchConfiguration("scenario")
+    engagements = LaunchConfiguration("engagements")
+    controller = LaunchConfiguration("controller")
+    realtime = LaunchConfiguration("realtime")
+    record = LaunchConfiguration("record")
+    bag = LaunchConfiguration("bag")
+    sim_time = PythonExpression(["'", realtime, "' != 'true'"])
+    run_params = {"scenario": scenario, "engagements": engagements}
+
+    plant = Node(
+        package=pkg, executable="plant_node", name="plant_node", output="screen",
+        parameters=[PathJoinSubstitution([cfg, "plant.yaml"]), PathJoinSubstitution([cfg, "graph.yaml"]),
+                    run_params,
+                    {"graph.realtime": realtime,
+                     "graph.wait_for_subscribers": PythonExpression(["3 if '", record, "' == 'true' else 2"])}])
+    tcu = Node(
+        package=pkg, executable="tcu_node", name="tcu_node", output="screen",
+        parameters=[PathJoinSubstitution([cfg, "tcu.yaml"]), PathJoinSubstitution([cfg, "graph.yaml"]),
+                    run_params, {"graph.realtime": realtime, "graph.controller": controller,
+                                 "use_sim_time": sim_time}])
+    thermal = Node(
+        package=pkg, executable="thermal_node", name="thermal_node", output="screen",
+        parameters=[PathJoinSubstitution([cfg, "thermal.yaml"]), PathJoinSubstitution([cfg, "graph.yaml"]),
+                    run_params, {"use_sim_time": sim_time}])
+    recorder = ExecuteProcess(
+        cmd=["ros2", "bag", "record", "--all", "--storage", "mcap", "--output", bag],
+        condition=IfCondition(record), output="screen")
+
+    return LaunchDescription([
+        DeclareLaunchArgument("scenario", default_value="launch1",
+                              description="shipped scenario name or path to a scenario YAML"),
+        DeclareLaunchArgument("engagements", default_value="5", description="load cycles (paper section 5)"),
+        DeclareLaunchArgument("controller", default_value="mmpc", description="mmpc | baseline | mmpc_ambient"),
+        DeclareLaunchArgument("realtime", default_value="false",
+                              description="true: wall-clock 100 Hz HIL mode; false: sim-time lockstep"),
+        DeclareLaunchArgument("record", default_value="false", description="record every topic with ros2 bag"),
+        DeclareLaunchArgument("bag", default_value="clutch_graph_bag", description="bag directory for record:=true"),
+        thermal, tcu, recorder, plant,
+        RegisterEventHandler(OnProcessExit(target_action=plant, on_exit=[EmitEvent(event=Shutdown(
+            reason="plant_node finished the manoeuvre"))])),
+    ])

@@ -1,0 +1,157 @@
+"""HIL-style fault tests on the real node graph (separate processes over DDS).
+
+* plant killed (real-time mode) -> the TCU detects stale measurements within 5 control
+  periods, commands the safe state and reports it on ``diagnostics``;
+* observer killed, then restarted (lockstep) -> the TCU falls back to conservative
+  friction and says so; the restarted observer rejoins and the TCU uses it again;
+* 10 % of the command messages dropped (lockstep) -> the manoeuvre completes, no stall.
+"""
+
+import numpy as np
+import pytest
+
+import ros_graph_runs as G
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SAFE_CODE = 7          # clutch_plant.simulator.MODE_CODES["safe"]
+
+
+def _diag(data, node):
+    return [d for d in data.diagnostics if d[1] == node]
+
+
+@pytest.fixture(scope="module")
+def plant_killed():
+    from clutch_analysis.bag import read_bag
+
+    state = {}
+
+    def on_progress(sim_s, ctl):
+        if sim_s >= 2.0 and "killed" not in state:
+            state["killed"] = sim_s
+            ctl.kill("plant_node")
+
+    res, bag = G.graph_run("plant_killed", realtime=True, on_progress=on_progress, grace_s=1.0)
+    assert "killed" in state, G.log_tail(res)
+    return res, read_bag(bag), bag
+
+
+def test_plant_killed_tcu_detects_stale_data_within_5_periods_and_goes_safe(plant_killed):
+    from clutch_analysis.bag import raw_messages
+    from rosbags.typesys import Stores, get_typestore
+
+    res, data, bag = plant_killed
+    assert not res["completed"]
+    dt_ns = data.control_period_ns
+    last_meas_ns = data.series["t_s"][-1] * 1e9       # the plant's last truth sample ~ last measurement
+    store = get_typestore(Stores.ROS2_JAZZY)
+    safe, meas = [], []
+    for topic, typ, t, raw in raw_messages(bag):
+        if topic == "commands":
+            m = store.deserialize_cdr(raw, typ)
+            if m.position[list(m.name).index("mode")] == SAFE_CODE:
+                safe.append(t)
+        elif topic == "measurements":
+            meas.append(t)
+    # (a real-time run on a loaded machine may also go safe earlier, when the plant stalls for
+    # 3 periods: that is the same detection; here we look at the reaction to the kill)
+    t_last = meas[-1]
+    assert last_meas_ns >= t_last
+    errors = [d for d in _diag(data, "tcu_node") if d[2] == 2 and d[0] > t_last]
+    assert errors, "no ERROR from tcu_node on diagnostics after the plant died"
+    first = errors[0]
+    assert "safe state" in first[3] and "measurements stale" in first[3]
+    assert int(first[4]["stale_periods"]) <= 5
+    assert first[0] - t_last <= 5 * dt_ns
+    after = [t for t in safe if t > t_last]
+    assert after, "no safe-state command after the plant died"
+    assert after[0] - t_last <= 5 * dt_ns
+
+
+def test_real_time_mode_counts_missed_control_deadlines_and_jitter(plant_killed):
+    _, data, _ = plant_killed
+    md = data.series["missed_deadlines"]
+    assert np.all(np.isfinite(md)) and np.all(np.diff(md) >= 0)
+    t = [d for d in data.timing if d[1] == "plant_node"]
+    assert t, "no plant timing reports"
+    vals = t[-1][4]
+    assert float(vals["period_jitter_p99_ms"]) >= 0.0 and float(vals["lateness_p99_ms"]) >= 0.0 and int(vals["missed_deadlines"]) == int(md[-1])
+
+
+@pytest.fixture(scope="module")
+def observer_restarted():
+    """Lockstep: the observer is killed at 1.5 s; at 2.5 s simulated time is frozen (plant
+    SIGSTOPped) while a new observer process starts, then released: the new observer joins
+    on the next measurement.  (The TCU's plant watchdog is raised for the frozen wall time.)"""
+    from clutch_analysis.bag import read_bag
+
+    state = {"phase": "running"}
+
+    def on_progress(sim_s, ctl):
+        if state["phase"] == "running" and sim_s >= 1.5:
+            ctl.kill("thermal_node", restart_later=True)
+            state.update(phase="dead", killed_at=sim_s)
+        elif state["phase"] == "dead" and sim_s >= 2.5:
+            ctl.pause("plant_node")
+            ctl.restart("thermal_node")
+            state["phase"] = "restarting"
+        elif state["phase"] == "restarting" and ctl.log_count("thermal_node", "observer matched") >= 2:
+            ctl.resume("plant_node")          # the new observer's estimates have their readers
+            state["phase"] = "resumed"
+
+    res, bag = G.graph_run("observer_restarted", on_progress=on_progress,
+                           extra_params={"tcu_node": ["graph.lockstep_watchdog_s:=120"]})
+    assert state["phase"] == "resumed" and res["completed"], (state, G.log_tail(res))
+    return res, read_bag(bag)
+
+
+def test_observer_dies_tcu_falls_back_to_conservative_friction_and_says_so(observer_restarted):
+    _, data = observer_restarted
+    warn = [d for d in _diag(data, "tcu_node") if d[2] == 1]
+    assert warn, "tcu_node never reported the lost observer"
+    assert "conservative friction" in warn[0][3] and warn[0][4]["observer_fallback"] == "True"
+    # it kept controlling (no safe state, a command every period) and the launch locked up
+    assert not any(d[2] == 2 for d in _diag(data, "tcu_node"))
+    assert np.all(data.series["command_received"])
+    from clutch_analysis.metrics import engagement_metrics
+    assert np.isfinite(engagement_metrics(data.series)[0]["slip_time_s"])
+
+
+def test_restarted_observer_rejoins_mid_manoeuvre(observer_restarted):
+    _, data = observer_restarted
+    joined = [d for d in _diag(data, "thermal_node") if "rejoined" in d[3]]
+    assert joined, "no 'observer rejoined' report"
+    t_join = joined[0][0]
+    n_total = data.series["t_s"].size
+    assert 0 < t_join < data.series["t_s"][-1] * 1e9            # mid-manoeuvre
+    # the TCU is back on the estimate (OK, not in fallback) after the rejoin
+    after = [d for d in _diag(data, "tcu_node") if d[0] > t_join]
+    assert after and after[-1][2] == 0 and after[-1][4]["observer_fallback"] == "False"
+    est = data.series["est_interface_mean_k"]
+    k_join = int(round(t_join / data.control_period_ns))
+    assert np.isfinite(est[-1]) and n_total == 845
+    assert np.all(np.isfinite(est[k_join:])) and np.isnan(est[k_join - 2])   # the gap, then estimates
+
+
+def test_ten_percent_of_commands_dropped_the_launch_completes_without_stalling():
+    from clutch_analysis.bag import read_bag
+    from clutch_analysis.metrics import engagement_metrics
+
+    res, bag = G.graph_run("drops", extra_params={
+        "tcu_node": ["graph.drop_command_fraction:=0.1", "graph.lockstep_timeout_s:=0.02"],
+        "plant_node": ["graph.lockstep_timeout_s:=0.1"]})   # TCU gives up on the observer first
+    assert res["completed"], G.log_tail(res)
+    data = read_bag(bag)
+    n = 845
+    got = int(np.sum(data.series["command_received"]))
+    assert data.series["t_s"].size == n
+    assert 0.85 * n < got < 0.95 * n                  # ~10 % dropped (seeded)
+    dropped = int(_diag(data, "tcu_node")[-1][4]["commands_dropped"])
+    missing = n - got
+    # every dropped command is missing; on a loaded machine a few more come after the
+    # plant's 0.1 s lockstep timeout (late, not lost): at most 2 % of the steps
+    assert dropped <= missing <= dropped + 0.02 * n
+    md = int(data.series["missed_deadlines"][-1])
+    assert dropped <= md <= dropped + 0.02 * n       # the plant held the last command each time
+    assert np.isfinite(engagement_metrics(data.series)[0]["slip_time_s"])

@@ -1,0 +1,285 @@
+"""Mechanics of the ROS layer that need no DDS traffic: message mapping, parameter
+declaration from the dataclass schemas, the pure per-period cores, the launcher's
+domain allocation and the bag recorder's stamps.
+"""
+
+import dataclasses
+import math
+import os
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from clutch_plant.config import ConfigError
+from clutch_plant.scenario import load_scenario, scenario_plant_params
+from clutch_tcu.interface import ClutchTemps, TcuMeasurement, ThermalState
+from clutch_tcu.ros import cores, topics
+from clutch_tcu.ros.graph_params import NODE_GRAPH_PARAMS, TcuGraphParams
+from clutch_tcu.ros.launcher import allocate_domain, node_env
+from clutch_tcu.ros.params import Block, params_files, prevalidate
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+GRAPH_YAML = os.path.join(REPO, "config", "graph.yaml")
+
+
+def _graph(node):
+    from clutch_plant.config import load_section
+    return load_section(GRAPH_YAML, node, NODE_GRAPH_PARAMS[node], key="graph")
+
+
+# -- pure modules stay pure ------------------------------------------------------------------
+
+@pytest.mark.parametrize("module", ["clutch_tcu.ros.cores", "clutch_tcu.ros.topics", "clutch_tcu.ros.launcher",
+                                    "clutch_tcu.ros.graph_params", "clutch_analysis.bag",
+                                    "clutch_analysis.analyze_cli"])
+def test_pure_ros_layer_modules_do_not_import_rclpy(module):
+    code = (f"import importlib, sys; importlib.import_module({module!r}); "
+            "print(any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+# -- messages ------------------------------------------------------------------------------
+
+def test_measurement_and_command_messages_round_trip_exactly():
+    from clutch_tcu.interface import TcuCommand
+    from clutch_tcu.ros import msgs as M
+
+    meas = TcuMeasurement(t_s=1.23, omega_engine_rad_s=212.345678901234, omega_clutch_rad_s=-0.1,
+                          actuator_pos_m=0.0061234, engine_torque_nm=87.5, gear=2)
+    ns = 1_230_000_000
+    back = M.measurement_from_msg(M.measurement_msg(meas, ns))
+    assert back == meas     # float64 fields carried bit for bit, t from the integer stamp
+    cmd = TcuCommand(0.0071, 55.5, 1, 123.4, "launch")
+    st, y, te, g, t_est, slip = M.command_from_msg(M.command_msg(cmd, 12.5, ns))
+    assert (st, y, te, g, t_est, slip) == (ns, 0.0071, 55.5, 1, 123.4, 12.5)
+
+
+def test_temperatures_are_celsius_on_the_wire_and_kelvin_in_the_dataclasses():
+    from clutch_tcu.ros import msgs as M
+
+    state = ThermalState(400.0, 390.0, 380.0, 350.0, 345.0, 340.0)
+    out = dict(M.thermal_msgs(state, 10, "observer", radial=True))
+    assert len(out) == 6
+    m = out["observer/interface_temp_mean"]
+    assert m.temperature == pytest.approx(390.0 - 273.15, abs=1e-12)   # sensor_msgs/Temperature: degC
+    assert M.temperature_k(m) == pytest.approx(390.0, abs=1e-12)
+    assert set(dict(M.thermal_msgs(state, 10, "truth", radial=False))) == {
+        "truth/interface_temp_mean", "truth/cushion_temp_mean"}
+
+
+def test_raw_stamp_is_read_from_the_serialized_header():
+    from rclpy.serialization import serialize_message
+
+    from clutch_tcu.ros import msgs as M
+    from clutch_tcu.ros.recorder import raw_stamp_ns
+
+    for ns in (0, 10_000_000, 42_425_000_000, 2**31 * 1_000_000_000 - 1):
+        for msg in (M.clock(ns), M.temperature_msg(300.0, ns, "x"),
+                    M.diagnostics_msg(ns, "n", "ok", "m", {})):
+            assert raw_stamp_ns(serialize_message(msg)) == ns
+
+
+# -- parameters ----------------------------------------------------------------------------
+
+def test_params_files_are_taken_from_the_ros_args_only():
+    argv = ["prog", "--params-file", "not_ros.yaml", "--ros-args", "-p", "a:=1", "--params-file", "a.yaml",
+            "--params-file", "b.yaml", "--", "--params-file", "c.yaml"]
+    assert [str(p) for p in params_files(argv)] == ["a.yaml", "b.yaml"]
+
+
+@pytest.mark.parametrize("field, value, where", [
+    ("qos_depth", 0, "graph.qos_depth: 0 out of range"),                 # out of range
+    ("lockstep_timeout_s", "fast", "graph.lockstep_timeout_s: expected a number"),   # wrong type
+    ("controller", "pid", "graph.controller: unknown controller"),        # cross-field check
+])
+def test_prevalidate_rejects_a_bad_graph_file_with_one_line(tmp_path, field, value, where):
+    import yaml
+
+    doc = yaml.safe_load(open(GRAPH_YAML))
+    doc["tcu_node"]["ros__parameters"]["graph"][field] = value
+    bad = tmp_path / "graph.yaml"
+    bad.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError) as ei:
+        prevalidate(["x", "--ros-args", "--params-file", str(bad)], "tcu_node", (Block("graph", TcuGraphParams),))
+    msg = str(ei.value)
+    assert "\n" not in msg and str(bad) in msg and where in msg
+
+
+def test_prevalidate_names_a_missing_file_and_an_unknown_key(tmp_path):
+    blocks = (Block("graph", TcuGraphParams),)
+    missing = tmp_path / "nope.yaml"
+    with pytest.raises(ConfigError, match=f"{missing}: file not found"):
+        prevalidate(["x", "--ros-args", "--params-file", str(missing)], "tcu_node", blocks)
+    odd = tmp_path / "odd.yaml"
+    odd.write_text("tcu_node:\n  ros__parameters:\n    grpah: {}\n")
+    with pytest.raises(ConfigError, match="tcu_node.ros__parameters.grpah: unknown key"):
+        prevalidate(["x", "--ros-args", "--params-file", str(odd)], "tcu_node", blocks)
+
+
+def test_node_declares_every_schema_leaf_with_description_and_range(tmp_path):
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from clutch_tcu.ros.params import declare_blocks
+
+    rclpy.init(args=["--ros-args", "--params-file", GRAPH_YAML])
+    try:
+        node = rclpy.create_node("tcu_node")
+        (g,) = declare_blocks(node, (Block("graph", TcuGraphParams),), GRAPH_YAML)
+        assert g == _graph("tcu_node")
+        d = node.describe_parameter("graph.stale_measurement_periods")
+        assert d.read_only and "control periods" in d.description
+        assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (1, 5)
+        d = node.describe_parameter("graph.fallback_facing_temp_k")
+        assert "[K]" in d.description and d.floating_point_range[0].to_value == 1000.0
+        assert node.get_parameter("graph.controller").type_ == Parameter.Type.STRING
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_node_override_out_of_range_is_a_one_line_config_error():
+    import rclpy
+
+    from clutch_tcu.ros.params import declare_blocks
+
+    rclpy.init(args=["--ros-args", "--params-file", GRAPH_YAML, "-p", "graph.stale_measurement_periods:=9"])
+    try:
+        node = rclpy.create_node("tcu_node")
+        with pytest.raises(ConfigError, match=r"graph.stale_measurement_periods: 9 out of range"):
+            declare_blocks(node, (Block("graph", TcuGraphParams),), "<ros parameters>")
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+# -- cores ---------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def launch1():
+    sc = load_scenario("launch1")
+    return sc, scenario_plant_params(sc)
+
+
+def test_inprocess_lockstep_reproduces_the_batch_simulator_with_a_perfect_observer(launch1):
+    """With the truth model as 'observer' input the protocol is the simulator's loop exactly.
+
+    The only difference left is the TCU's clock (exact k*dt stamps instead of the plant's
+    accumulated float time): reference: clutch_plant.simulator.simulate, tolerance 1e-9 rel.
+    """
+    from clutch_plant.lumped_thermal import LumpedThermalModel
+    from clutch_plant.simulator import simulate
+    from clutch_tcu.baseline import BaselineController
+
+    sc, pp = launch1
+    sc = dataclasses.replace(sc, cycle_s=4.0)
+    tc = pp.sim.control_period_s
+    ref = simulate(sc, pp, BaselineController(sc, pp), LumpedThermalModel(pp, tc), 2)
+    plant = cores.PlantCore(sc, pp, LumpedThermalModel(pp, tc), 2)
+    ctrl = BaselineController(sc, pp)
+    tcu = cores.TcuCore(ctrl, sc, pp, _graph("tcu_node"), 2)
+    rows = []
+    while not plant.done:
+        k = plant.k
+        cmd = tcu.step(k, plant.measure(), plant.temps)     # truth temperatures, as simulate()
+        from clutch_tcu.interface import PlantCommand
+        s = plant.step(PlantCommand(cmd.actuator_pos_cmd_m, cmd.engine_torque_cmd_nm, cmd.gear_cmd))
+        rows.append((s.out.omega_engine_rad_s, s.out.clutch_torque_nm, s.heat_power_w, s.thermal.interface_mean_k,
+                     s.engagement))
+    got = np.array(rows)
+    assert got.shape[0] == ref.series["t_s"].size == 800
+    np.testing.assert_allclose(got[:, 0], ref.series["omega_engine_rad_s"], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(got[:, 1], ref.series["clutch_torque_nm"], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(got[:, 2], ref.series["heat_power_w"], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(got[:, 3], ref.series["interface_mean_k"], rtol=1e-12, atol=1e-9)
+    assert np.array_equal(got[:, 4].astype(int), ref.series["engagement"])
+
+
+def test_observer_bridges_lost_commands_with_the_last_torque_and_slip_held(launch1):
+    from clutch_thermal import make_model
+
+    _, pp = launch1
+    a = cores.ObserverCore(make_model("rom", plant_params=pp), pp)
+    b = cores.ObserverCore(make_model("rom", plant_params=pp), pp)
+    seq = [(100.0 + 10 * k, 50.0 - k) for k in range(20)]
+    for k, (t, w) in enumerate(seq):
+        a.on_command(k, t, w)
+    # b loses commands 5..7: they are bridged with command 4 held
+    for k, (t, w) in enumerate(seq):
+        if 5 <= k <= 7:
+            continue
+        b.on_command(k, t, w)
+    held = [(seq[4] if 5 <= k <= 7 else seq[k]) for k in range(20)]
+    c = cores.ObserverCore(make_model("rom", plant_params=pp), pp)
+    for k, (t, w) in enumerate(held):
+        c.on_command(k, t, w)
+    assert b.n_gap_steps == 3
+    assert b.state == c.state
+    assert b.state != a.state          # the bridge is an approximation, not the lost data
+    assert b.on_command(3, 1.0, 1.0) is None      # old/duplicate commands are ignored
+    q = a.heat_flux_w_m2(-120.0, 40.0)
+    assert q == pytest.approx(120.0 * 40.0 / (pp.clutch.n_pairs * pp.clutch.area_m2), rel=1e-12)
+
+
+def test_tcu_core_falls_back_to_conservative_friction_and_has_a_safe_state(launch1):
+    from clutch_tcu.mmpc import MmpcController
+
+    sc, pp = launch1
+    g = _graph("tcu_node")
+    ctrl = MmpcController(sc, pp)
+    tcu = cores.TcuCore(ctrl, sc, pp, g, 1)
+    meas = TcuMeasurement(0.0, 84.0, 0.0, 0.0, 10.0, 1)
+    tcu.step(0, meas, ClutchTemps(300.0, 300.0))
+    assert not tcu.fallback and ctrl.temperature_model == "estimate"
+    tcu.step(1, dataclasses.replace(meas, t_s=0.01), None)
+    assert tcu.fallback and ctrl.temperature_model == "conservative"
+    assert "conservative friction" in tcu.status().message and tcu.status().level == "warn"
+    tcu.step(2, dataclasses.replace(meas, t_s=0.02), ClutchTemps(300.0, 300.0))
+    assert not tcu.fallback and ctrl.temperature_model == "estimate"
+    cmd = tcu.safe_command(meas, 1)
+    assert cmd.mode == "safe" and cmd.actuator_pos_cmd_m == 0.0
+    st = tcu.status(3)
+    assert st.level == "error" and "3 control periods" in st.message
+
+
+def test_command_drop_injection_is_seeded_and_near_the_fraction(launch1):
+    sc, pp = launch1
+    g = dataclasses.replace(_graph("tcu_node"), drop_command_fraction=0.1, drop_seed=7)
+    runs = []
+    for _ in range(2):
+        t = cores.TcuCore(object(), sc, pp, g, 1)
+        runs.append([t.drop_this_command() for _ in range(5000)])
+    assert runs[0] == runs[1]
+    assert 0.08 < np.mean(runs[0]) < 0.12     # binomial(5000, 0.1): 4.2 sigma band
+
+
+# -- launcher ------------------------------------------------------------------------------
+
+def test_parallel_runs_get_different_private_domains_and_localhost_discovery():
+    a = allocate_domain()
+    b = allocate_domain()
+    try:
+        assert a.domain_id != b.domain_id
+        assert 101 <= a.domain_id <= 232 and 101 <= b.domain_id <= 232
+        env = node_env(a.domain_id, {"PATH": "/bin"})
+        assert env["ROS_DOMAIN_ID"] == str(a.domain_id)
+        assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+        assert env["ROS_LOG_DIR"]
+    finally:
+        a.release()
+        b.release()
+    c = allocate_domain()
+    c.release()
+
+
+def test_stamps_are_exact_integer_multiples_of_the_control_period(launch1):
+    _, pp = launch1
+    dt_ns = cores.period_ns(pp.sim.control_period_s)
+    assert dt_ns == 10_000_000
+    assert all((k * dt_ns) * 1e-9 == pytest.approx(k * 0.01, abs=1e-12) for k in range(0, 10000, 997))
+    assert topics.TOPIC_TYPES[topics.CLOCK] == "rosgraph_msgs/msg/Clock"
+    assert all(t == topics.CLOCK or not t.startswith("/") for t in topics.TOPIC_TYPES)
