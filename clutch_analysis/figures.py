@@ -43,22 +43,43 @@ def _finish(fig, path):
 
 
 def speeds_figure(series, path, title="", engagement=0):
+    """Speeds (top) and, when the series has references, the tracking errors (bottom panel).
+
+    The references are drawn in black on top of the measured speeds (they coincide where
+    the tracking is good), so the lower panel shows how far apart they are.
+    """
     s = _select(series, engagement)
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    refs = [(key, meas, ls, label) for key, meas, ls, label in (
+        ("omega_engine_ref_rad_s", "omega_engine_rad_s", "--", "engine reference"),
+        ("omega_clutch_ref_rad_s", "omega_clutch_rad_s", "-.", "clutch reference"))
+        if key in s and np.any(np.isfinite(s[key]))]
+    if refs:
+        fig, (ax, axe) = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True,
+                                      gridspec_kw={"height_ratios": [3, 1.2]})
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        axe = None
     t = s["t_s"] - s["t_s"][0]
-    ax.plot(t, s["omega_engine_rad_s"], label="engine $\\omega_e$")
-    ax.plot(t, s["omega_clutch_rad_s"], label="clutch $\\omega_c$")
-    ax.plot(t, s["omega_engine_rad_s"] - s["omega_clutch_rad_s"], "--", label="sliding $\\omega_{sl}$")
-    for key, color, label in (("omega_engine_ref_rad_s", "C0", "engine reference"),
-                              ("omega_clutch_ref_rad_s", "C1", "clutch reference")):
-        if key in s and np.any(np.isfinite(s[key])):
-            ax.plot(t, s[key], color=color, ls=(0, (2, 2)), lw=0.9, alpha=0.8, label=label)
-    ax.set_xlabel("time [s]")
+    ax.plot(t, s["omega_engine_rad_s"], color="C0", lw=2.0, label="engine $\\omega_e$")
+    ax.plot(t, s["omega_clutch_rad_s"], color="C1", lw=2.0, label="clutch $\\omega_c$")
+    ax.plot(t, s["omega_engine_rad_s"] - s["omega_clutch_rad_s"], color="C2", ls=":", lw=1.8,
+            label="sliding $\\omega_{sl} = \\omega_e - \\omega_c$")
+    for key, meas, ls, label in refs:
+        ax.plot(t, s[key], color="k", ls=ls, lw=1.0, zorder=3, label=label)
+        axe.plot(t, s[meas] - s[key], color="C0" if "engine" in key else "C1", ls=ls, lw=1.0,
+                 label=label.replace("reference", "speed - reference"))
     ax.set_ylabel("angular speed [rad/s]")
     ax.set_title(title or "Angular speeds")
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
+    if axe is not None:
+        axe.set_ylabel("error [rad/s]")
+        axe.grid(True, alpha=0.3)
+        axe.legend(fontsize=7)
+        axe.set_xlabel("time [s]")
+    else:
+        ax.set_xlabel("time [s]")
     return _finish(fig, path)
 
 
@@ -93,24 +114,29 @@ def heat_figure(series, path, title="", engagement=0):
     ax2.set_ylabel("heat flux per contact pair [kW/m$^2$]", color="C0")
     ax.set_title(title or "Thermal power and heat flux")
     ax.grid(True, alpha=0.3)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, [l1[0] + " = $T_{fc}\\,\\omega_{sl}$ (eq. 4)", l2[0] + " = Q / 2 / A"], fontsize=8)
     return _finish(fig, path)
 
 
 def temperature_figure(series, path, title=""):
+    """Interface (solid) and cushion side (dashed) at the three radii, colour = radius."""
     s = {k: np.asarray(v) for k, v in series.items()}
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(8, 4.4))
     t = s["t_s"]
-    for i, r in enumerate(("inner", "mean", "outer")):
-        if f"interface_{r}_k" in s:
-            ax.plot(t, s[f"interface_{r}_k"], color=f"C{i}", label=f"interface, {r} radius")
-        if f"cushion_{r}_k" in s:
-            ax.plot(t, s[f"cushion_{r}_k"], color=f"C{i}", ls="--", label=f"cushion side, {r} radius")
+    for kind, ls, lw, what in (("interface", "-", 1.6, "interface"), ("cushion", (0, (4, 2)), 1.4, "cushion side")):
+        for i, r in enumerate(("inner", "mean", "outer")):
+            if f"{kind}_{r}_k" in s:
+                # later radii drawn thinner, so coinciding curves (cushion inner ~ outer) stay visible
+                ax.plot(t, s[f"{kind}_{r}_k"], color=f"C{i}", ls=ls, lw=lw + 1.0 - 0.5 * i,
+                        label=f"{what}, {r} radius")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("temperature [K]")
     ax.set_title(title or "Temperatures over repeated engagements")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=2, loc="upper left")
     return _finish(fig, path)
 
 

@@ -14,7 +14,8 @@ Per engagement (samples with that ``engagement`` index):
   ``launch_energy_j`` up to the first lock-up, ``shift_energy_j`` after it.
 * ``peak_power_w``, ``peak_heat_flux_w_m2``, ``min_engine_speed_rad_s``.
 * ``lockup_jerk_m_s3``: max |d a / dt| of the vehicle acceleration in
-  [t_lock - 0.1 s, t_lock + 0.5 s] (finite differences of the samples).
+  [t_lock - 0.1 s, t_lock + 0.5 s] around *every* lock-up of the engagement (the launch
+  and, for an up-shift, the re-engagement in the new gear; finite differences of the samples).
 * ``lockups``: number of unlocked -> locked transitions (1 per engagement per slip phase;
   more means chattering).
 * ``tracking_rms_rad_s`` (when the series has ``omega_engine_ref_rad_s`` and
@@ -94,7 +95,10 @@ def engagement_metrics(series) -> list[dict]:
         if i_lock is not None and len(tt) > 2:
             jerk = np.diff(aa) / np.diff(tt)
             tj = 0.5 * (tt[1:] + tt[:-1])
-            w = (tj >= tt[i_lock] - 0.1) & (tj <= tt[i_lock] + 0.5)
+            starts = np.nonzero(ll[1:] & ~ll[:-1])[0] + 1       # every unlocked -> locked sample
+            w = np.zeros(tj.size, bool)
+            for i in sorted({i_lock, *starts.tolist()}):
+                w |= (tj >= tt[i] - 0.1) & (tj <= tt[i] + 0.5)
             d["lockup_jerk_m_s3"] = float(np.max(np.abs(jerk[w]))) if np.any(w) else math.nan
         else:
             d["lockup_jerk_m_s3"] = math.nan

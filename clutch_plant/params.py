@@ -27,6 +27,7 @@ __all__ = [
     "SimParams", "FrictionParams", "ClutchGeometry", "CushionParams", "ActuatorParams",
     "EngineParams", "DrivelineParams", "VehicleParams", "LumpedThermalParams",
     "PlantParams", "load_plant_params", "default_plant_path", "C_TO_K",
+    "annulus_area_m2", "uniform_pressure_mean_radius_m",
 ]
 
 C_TO_K = 273.15
@@ -78,6 +79,19 @@ class FrictionParams:
         return tuple(t + C_TO_K for t in self.f_table_temp_c)
 
 
+def annulus_area_m2(r_inner_m: float, r_outer_m: float) -> float:
+    """Area of one friction surface A = pi (R_e^2 - R_i^2) [m^2] (section 4: q = Q / 2 / A)."""
+    return math.pi * (r_outer_m ** 2 - r_inner_m ** 2)
+
+
+def uniform_pressure_mean_radius_m(r_inner_m: float, r_outer_m: float) -> float:
+    """R_m = 2/3 (R_e^3 - R_i^3) / (R_e^2 - R_i^2) [m]: the mean friction radius under a
+    uniform contact pressure (paper, text after eq. (3)).  The one definition, used by the
+    plant's ``ClutchGeometry`` and the thermal model's ``FacingRadii``."""
+    ri, re = r_inner_m, r_outer_m
+    return 2.0 / 3.0 * (re ** 3 - ri ** 3) / (re ** 2 - ri ** 2)
+
+
 @dataclass(frozen=True)
 class ClutchGeometry:
     n_pairs: int = param("-", "number of friction contact pairs n of eq. (3)", 1, 4)
@@ -96,13 +110,12 @@ class ClutchGeometry:
     @property
     def area_m2(self) -> float:
         """Facing area of one contact pair A = pi (R_e^2 - R_i^2)."""
-        return math.pi * (self.r_outer_m ** 2 - self.r_inner_m ** 2)
+        return annulus_area_m2(self.r_inner_m, self.r_outer_m)
 
     @property
     def mean_radius_m(self) -> float:
         """R_m = 2/3 (R_e^3 - R_i^3) / (R_e^2 - R_i^2), uniform pressure (text after eq. (3))."""
-        ri, re = self.r_inner_m, self.r_outer_m
-        return 2.0 / 3.0 * (re ** 3 - ri ** 3) / (re ** 2 - ri ** 2)
+        return uniform_pressure_mean_radius_m(self.r_inner_m, self.r_outer_m)
 
 
 @dataclass(frozen=True)

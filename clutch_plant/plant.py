@@ -54,9 +54,44 @@ import math
 from clutch_plant.clutch_model import model_for
 from clutch_tcu.interface import ClutchTemps, PlantCommand, PlantOutput, TcuMeasurement
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m"]
 
 _OPEN_CAPACITY_NM = 1.0   # a gear can be pulled out only below this clutch capacity
+
+
+def road_load_force_n(v_m_s, vehicle, grade_rad: float = 0.0):
+    """Road load on the vehicle [N]: rolling resistance, grade and aerodynamic drag.
+
+    ``F = m g (c_rr tanh(v / eps) cos(grade) + sin(grade)) + rho c_dA v |v| / 2``
+    (the T_r of the module docstring divided by r; tanh regularises the sign of the
+    rolling resistance at rest).  ``v_m_s``: vehicle speed [m/s], a float (fast path,
+    used by the plant every sub-step) or an array; ``vehicle``: ``PlantParams.vehicle``;
+    ``grade_rad``: road grade, positive uphill.  The one definition of the road load:
+    the baseline and mMPC controllers model it with this function.
+    """
+    mg = vehicle.mass_kg * vehicle.gravity_m_s2
+    kd = 0.5 * vehicle.air_density_kg_m3 * vehicle.drag_area_m2
+    if isinstance(v_m_s, (int, float)):
+        th, av = math.tanh(v_m_s / vehicle.rolling_speed_eps_m_s), abs(v_m_s)
+    else:
+        import numpy as np
+        v_m_s = np.asarray(v_m_s, float)
+        th, av = np.tanh(v_m_s / vehicle.rolling_speed_eps_m_s), np.abs(v_m_s)
+    return mg * (vehicle.rolling_coeff * th * math.cos(grade_rad) + math.sin(grade_rad)) + kd * v_m_s * av
+
+
+def road_load_slope_n_s_m(v_m_s, vehicle, grade_rad: float = 0.0):
+    """dF/dv [N s/m] of :func:`road_load_force_n` (float or array, same conventions)."""
+    mg = vehicle.mass_kg * vehicle.gravity_m_s2
+    kd = 0.5 * vehicle.air_density_kg_m3 * vehicle.drag_area_m2
+    eps = vehicle.rolling_speed_eps_m_s
+    if isinstance(v_m_s, (int, float)):
+        th, av = math.tanh(v_m_s / eps), abs(v_m_s)
+    else:
+        import numpy as np
+        v_m_s = np.asarray(v_m_s, float)
+        th, av = np.tanh(v_m_s / eps), np.abs(v_m_s)
+    return vehicle.rolling_coeff * mg * math.cos(grade_rad) * (1.0 - th * th) / eps + 2.0 * kd * av
 
 
 def _interp(xs, ys, x):
@@ -89,10 +124,7 @@ class Plant:
         self.c = d.shaft_damping_nm_s_rad
         self.ratios = tuple(params.gear_ratio(g) for g in range(params.n_gears + 1))
         self.t_sync = d.sync_torque_nm
-        self.mg = v.mass_kg * v.gravity_m_s2
-        self.crr = v.rolling_coeff
-        self.eps = v.rolling_speed_eps_m_s
-        self.aero = 0.5 * v.air_density_kg_m3 * v.drag_area_m2
+        self.vehicle = v
         self.eng_tau = e.tau_s
         self.stall = e.stall_speed_rad_s
         self.idle = e.idle_speed_rad_s
@@ -113,8 +145,6 @@ class Plant:
     def set_road_grade(self, grade_rad: float) -> None:
         """Road grade [rad] (positive uphill); held until changed (not reset by reset())."""
         self.grade_rad = float(grade_rad)
-        self._cos_g = math.cos(self.grade_rad)
-        self._sin_g = math.sin(self.grade_rad)
 
     def reset(self, t_s: float = 0.0, gear: int = 1, engine_speed_rad_s: float | None = None) -> None:
         """Vehicle at rest in ``gear`` with the clutch open, engine at idle (or the given speed)."""
@@ -221,9 +251,7 @@ class Plant:
 
     # ------------------------------------------------------------------ internals
     def _road_torque(self, ww: float) -> float:
-        v = ww * self.r
-        f = self.mg * (self.crr * math.tanh(v / self.eps) * self._cos_g + self._sin_g) + self.aero * v * abs(v)
-        return f * self.r
+        return road_load_force_n(ww * self.r, self.vehicle, self.grade_rad) * self.r
 
     def _gear_logic(self, gear_req: int, cap_static: float) -> None:
         if gear_req == self.target_gear or not 0 <= gear_req < len(self.ratios):

@@ -110,14 +110,16 @@ def _print_table(summary) -> None:
     print(f"{summary['scenario']}: {summary['n_engagements']} engagement(s), controller "
           f"{summary['controller']}, thermal {summary['thermal']}, "
           f"{summary['simulated_s']:.2f} s simulated in {summary['wall_s']:.2f} s")
-    hdr = f"{'#':>2} {'slip_s':>7} {'energy_kJ':>9} {'peakQ_kW':>8} {'peak_q_kW/m2':>12} {'min_we':>7} {'jerk':>6} {'T_if_K':>7} {'T_cs_K':>7}"
+    # jerk [m/s^3] (all lock-ups), trk_rms [rad/s] speed tracking, p99_ms controller step time
+    hdr = f"{'#':>2} {'slip_s':>7} {'energy_kJ':>9} {'peakQ_kW':>8} {'peak_q_kW/m2':>12} {'min_we':>7} {'jerk':>6} {'T_if_K':>7} {'T_cs_K':>7} {'trk_rms':>7} {'p99_ms':>6}"
     print(hdr)
     f = lambda v, fmt: ("-" if v is None else format(v, fmt))  # noqa: E731
     for e in summary["engagements"]:
         print(f"{e['engagement'] + 1:>2} {f(e['slip_time_s'], '7.2f')} {e['energy_j'] / 1e3:9.2f} "
               f"{e['peak_power_w'] / 1e3:8.2f} {e['peak_heat_flux_w_m2'] / 1e3:12.1f} "
               f"{e['min_engine_speed_rad_s']:7.1f} {f(e['lockup_jerk_m_s3'], '6.2f')} "
-              f"{f(e.get('interface_peak_k'), '7.1f')} {f(e.get('cushion_peak_k'), '7.1f')}")
+              f"{f(e.get('interface_peak_k'), '7.1f')} {f(e.get('cushion_peak_k'), '7.1f')} "
+              f"{f(e.get('tracking_rms_rad_s'), '7.2f')} {f(e.get('mpc_solve_p99_ms'), '6.2f')}")
 
 
 def _write_outputs(out: Path, series, summary, name) -> list[Path]:

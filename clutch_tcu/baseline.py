@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 
 from clutch_plant.clutch_model import model_for
+from clutch_plant.plant import road_load_force_n
 from clutch_tcu.interface import ClutchTemps, TcuCommand, TcuMeasurement
 from clutch_tcu.references import clutch_speed_reference, engine_speed_reference, slip_ramp
 
@@ -49,12 +50,8 @@ class BaselineController:
         self.j1 = d.disc_inertia_kg_m2 + d.gearbox_input_inertia_kg_m2
         self.r = v.tyre_radius_m
         self.j2 = v.mass_kg * self.r ** 2 + v.wheel_inertia_kg_m2
-        self.mg = v.mass_kg * v.gravity_m_s2
-        self.crr = v.rolling_coeff
-        self.eps = v.rolling_speed_eps_m_s
-        self.aero = 0.5 * v.air_density_kg_m3 * v.drag_area_m2
-        g = scenario.road_grade_rad
-        self.cos_g, self.sin_g = math.cos(g), math.sin(g)
+        self.vehicle = v
+        self.grade_rad = scenario.road_grade_rad
         self.t_max = max(e.curve_max_torque_nm)
         self.reset()
 
@@ -79,9 +76,7 @@ class BaselineController:
         i = self._ratio(gear)
         if i <= 0.0:
             return 0.0
-        v = omega_c / i * self.r
-        f = self.mg * (self.crr * math.tanh(v / self.eps) * self.cos_g + self.sin_g) + self.aero * v * abs(v)
-        return f * self.r / i
+        return road_load_force_n(omega_c / i * self.r, self.vehicle, self.grade_rad) * self.r / i
 
     def _j_eq(self, gear: int) -> float:
         i = self._ratio(gear)

@@ -43,9 +43,18 @@ def _available():
     return mods
 
 
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """argparse with the project's bad-input rule: a usage error is ONE line on stderr
+    (``clutch <cmd>: error: <what>``, naming the option), exit code 2; ``-h`` still
+    prints the full usage.  Sub-parsers inherit the class (``add_subparsers``)."""
+
+    def error(self, message):  # noqa: D102 (argparse API)
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
+
+
 def build_parser(mods=None) -> argparse.ArgumentParser:
     mods = _available() if mods is None else mods
-    parser = argparse.ArgumentParser(prog="clutch", description="Virtual dry-clutch TCU")
+    parser = OneLineArgumentParser(prog="clutch", description="Virtual dry-clutch TCU")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, mod in mods.items():
         p = mod.add_parser(sub)

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clutch_plant.clutch_model import model_for
+from clutch_plant.plant import road_load_force_n, road_load_slope_n_s_m
 from clutch_tcu.linearize import (NX, PHASE_LOCKED, PHASE_OPEN, PHASE_SLIP,
                                   DrivelineConstants, OperatingPoint, clutch_linearisation,
                                   continuous_model, discretise)
@@ -90,13 +91,10 @@ def road_load_nm(omega_clutch_rad_s: float, gear: int, plant_params, grade_rad: 
     veh = plant_params.vehicle
     r = veh.tyre_radius_m
     v = np.asarray(omega_clutch_rad_s, float) * r / i
-    eps = veh.rolling_speed_eps_m_s
-    mg = veh.mass_kg * veh.gravity_m_s2
-    roll = veh.rolling_coeff * mg * math.cos(grade_rad)
-    th = np.tanh(v / eps)
-    kd = 0.5 * veh.air_density_kg_m3 * veh.drag_area_m2
-    F = roll * th + mg * math.sin(grade_rad) + kd * v * np.abs(v)
-    dF_dv = roll * (1.0 - th * th) / eps + 2.0 * kd * np.abs(v)
+    if np.ndim(v) == 0:
+        v = float(v)
+    F = road_load_force_n(v, veh, grade_rad)
+    dF_dv = road_load_slope_n_s_m(v, veh, grade_rad)
     g = r / i
     if np.ndim(v) == 0:
         return float(F * g), float(dF_dv * g * g)

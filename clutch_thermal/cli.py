@@ -71,7 +71,7 @@ def run(args) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ConfigError(f"{out}: cannot create output directory ({exc.strerror})") from None
+        raise ConfigError(f"{out}: --out: cannot create output directory ({exc.strerror})") from None
     lines = ["time_s," + ",".join(OUTPUT_NAMES)]
     lines += [f"{tt:.6f}," + ",".join(f"{v:.6f}" for v in row) for tt, row in zip(t_end, Y)]
     _atomic_write(out / "thermal.csv", "\n".join(lines) + "\n")

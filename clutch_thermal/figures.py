@@ -11,7 +11,6 @@ import numpy as np
 
 __all__ = ["plot_temperatures", "plot_field"]
 
-_RADII = ("inner", "mean", "outer")
 
 
 def _plt():
@@ -22,26 +21,28 @@ def _plt():
 
 
 def plot_temperatures(t_s: np.ndarray, temps_k: np.ndarray, path: str | Path, title: str = "") -> Path:
-    """Interface (solid) and cushion side (dashed) vs time at Ri, Rm, Re; ``temps_k`` (n, 6)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for j, name in enumerate(_RADII):
-        line, = ax.plot(t_s, temps_k[:, j], "-", label=f"interface {name}")
-        ax.plot(t_s, temps_k[:, 3 + j], "--", color=line.get_color(), label=f"cushion side {name}")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("temperature [K]")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    """Interface (solid) and cushion side (dashed) vs time at Ri, Rm, Re; ``temps_k`` (n, 6)
+    in ``fe.OUTPUT_NAMES`` order.  Drawn by :func:`clutch_analysis.figures.temperature_figure`
+    (one figure style for ``clutch simulate`` and ``clutch thermal``)."""
+    from clutch_analysis.figures import temperature_figure
+
+    from .fe import OUTPUT_NAMES
+    series = {"t_s": np.asarray(t_s, float)}
+    series.update({name: np.asarray(temps_k)[:, j] for j, name in enumerate(OUTPUT_NAMES)})
+    return temperature_figure(series, Path(path), title)
+
+
+def _radii_mm(r_facing_mm):
+    """Inner, mean (uniform-pressure R_m) and outer radius of the facing [mm]."""
+    from clutch_plant.params import uniform_pressure_mean_radius_m
+    ri, re = float(r_facing_mm.min()), float(r_facing_mm.max())
+    return ri, uniform_pressure_mean_radius_m(ri, re), re
 
 
 def plot_field(field: dict, path: str | Path, title: str = "") -> Path:
-    """Temperature field of facing and plate (``model.field()``), r and z in mm."""
+    """Temperature field of facing and plate (``model.field()``), r and z in mm.
+
+    Dotted white lines mark Ri, Rm, Re, the radii of the interface/cushion outputs."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))
     vals = np.concatenate([field["facing"][2], field["plate"][2]])
@@ -50,10 +51,17 @@ def plot_field(field: dict, path: str | Path, title: str = "") -> Path:
         p, t, T = field[body]
         tri = np.vstack([t[[0, 1, 2]].T, t[[0, 2, 3]].T])
         pc = ax.tripcolor(p[0] * 1e3, p[1] * 1e3, tri, T, shading="gouraud", vmin=vmin, vmax=vmax, cmap="inferno")
-    fig.colorbar(pc, ax=ax, label="temperature [K]")
+    fig.colorbar(pc, ax=ax, label="temperature [K]", shrink=0.7)
+    zf = field["facing"][0][1] * 1e3
+    zp = field["plate"][0][1] * 1e3
+    rf = field["facing"][0][0] * 1e3
+    for r in _radii_mm(rf):                      # Ri, Rm, Re: where the outputs are taken
+        ax.axvline(r, color="w", lw=0.6, ls=":", alpha=0.8)
+    ax.text(rf.min() + 0.5, zf.min() + 0.4, "facing (disc mid-plane at bottom)", fontsize=7, color="w")
+    ax.text(rf.max() - 0.5, zp.max() - 1.5, "pressure plate", fontsize=7, color="w", ha="right")
     ax.set_xlabel("r [mm]")
-    ax.set_ylabel("z [mm] (friction surface z = 0)")
-    ax.set_aspect("equal")
+    ax.set_aspect(2.0)                           # z drawn 2x: the 3.5 mm facing stays readable
+    ax.set_ylabel("z [mm, drawn 2x] (friction surface z = 0)")
     ax.set_title(title or f"t = {field.get('t_s', 0.0):.1f} s")
     fig.tight_layout()
     path = Path(path)

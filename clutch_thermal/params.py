@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from clutch_plant.config import ConfigError, config_dir, load_section, param
+from clutch_plant.params import annulus_area_m2, uniform_pressure_mean_radius_m
 
 __all__ = [
     "Material", "FacingParams", "PlateParams", "InterfaceParams", "MeshParams", "RomParams",
@@ -162,13 +163,12 @@ class FacingRadii:
     @property
     def mean_m(self) -> float:
         """R_m = 2/3 (Re^3 - Ri^3)/(Re^2 - Ri^2), section 2.3 (uniform pressure)."""
-        ri, re = self.inner_m, self.outer_m
-        return 2.0 / 3.0 * (re**3 - ri**3) / (re**2 - ri**2)
+        return uniform_pressure_mean_radius_m(self.inner_m, self.outer_m)
 
     @property
     def area_m2(self) -> float:
         """Area of one friction surface pi (Re^2 - Ri^2) [m^2]."""
-        return math.pi * (self.outer_m**2 - self.inner_m**2)
+        return annulus_area_m2(self.inner_m, self.outer_m)
 
 
 def facing_radii_from_plant(plant_params=None) -> FacingRadii:

@@ -48,6 +48,17 @@ def test_never_locking_engagement_has_nan_slip_time_and_jerk():
     assert m["shift_energy_j"] == 0.0
 
 
+def test_lockup_jerk_covers_every_lockup_of_the_engagement():
+    """An up-shift re-engagement is a lock-up too: its jerk (here 10 m/s^3 at t = 5 s) counts."""
+    s = _series()
+    t = s["t_s"]
+    s["locked"] = (t >= 3.0) & ~((t >= 4.0) & (t < 5.0))          # open for the shift 4..5 s
+    s["vehicle_accel_m_s2"] = s["vehicle_accel_m_s2"] - 2.0 * np.clip((t - 5.0) / 0.2, 0.0, 1.0)
+    (m,) = engagement_metrics(s)
+    assert m["lockups"] == 2
+    assert m["lockup_jerk_m_s3"] == pytest.approx(10.0, rel=1e-9)    # slope 2 m/s^2 over 0.2 s
+
+
 def test_missing_required_series_is_named():
     s = _series()
     del s["heat_power_w"]

@@ -129,3 +129,21 @@ def test_bad_engagement_count_and_controller(tmp_path):
     _assert_bad(clutch_simulate("launch1", "--controller", "pid9", "--out", tmp_path / "b"),
                 "--controller", "pid9")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["simulate"], "SCENARIO"),
+    (["simulate", "launch1", "-n", "two"], "--engagements"),
+    (["simulate", "launch1", "--thermal", "hot"], "--thermal"),
+    (["thermal", "--flux", "f.csv", "--model", "exact"], "--model"),
+])
+def test_command_line_usage_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys, argv, needle):
+    """argparse errors follow the bad-input rule too (one line naming the option, exit 2)."""
+    from clutch_tcu.cli import main
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert len(err.strip().splitlines()) == 1 and needle in err, err
+    assert list(tmp_path.iterdir()) == []
