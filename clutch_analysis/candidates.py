@@ -1,0 +1,842 @@
+"""Candidate model extensions of ``clutch diagnose`` and the batched replay they are fitted with.
+
+Each candidate is a physical extension (or correction) of the nominal model, expressed
+through parameters that already exist in ``config/plant.yaml`` (hooks, nominal 0) or
+``config/thermal.yaml``; fitting a candidate means fitting those parameters, all others
+held at their nominal values.  Names (documented in ``docs/diagnose.md``):
+
+==========================  =================================================  ============================
+name                        physics                                            fitted parameters
+==========================  =================================================  ============================
+``friction_fade``           f(theta) falls faster above ~250 degC (phenolic     ``friction.fade_per_k``
+                            resin decomposition, paper sec. 2.1, Fig. 2)
+``cushion_softening``       clamp load lost per K of cushion temperature        ``cushion.softening_per_k``
+                            (paper sec. 2.2, Fig. 4)
+``touch_point_drift``       kiss point offset (wear) and drift with cushion     ``clutch.touch_offset_m``,
+                            temperature (thermal expansion)                     ``clutch.touch_drift_m_per_k``
+``convection``              convection coefficient h differs from the 20        ``thermal.convection_w_m2k``
+                            W/(m^2 K) of sec. 4
+``heat_partition``          heat partition differs from Charron's eq. (5)       ``thermal.interface.partition_scale``
+                            (imperfect thermal contact)
+``slip_speed_friction``     eq. (2) slip-speed term differs                     ``friction.mu_delta``,
+                                                                                ``friction.v_star_m_s``
+``pressure_friction``       eq. (1) pressure term beta differs                  ``friction.beta``
+``actuator_lag``            extra first-order lag between the measured and     ``actuator.tob_lag_s``
+                            the effective throwout-bearing position
+==========================  =================================================  ============================
+
+The bounds (physically plausible ranges) and the parameter scales live in
+``config/diagnose.yaml`` (``diagnose_node.ros__parameters.candidates``).
+
+:class:`BatchClutch` is eq. (1)-(3) of ``clutch_plant.clutch_model`` written for numpy
+arrays (one entry per parameter set of a batch); ``test_diagnose_replay.py`` checks it
+against the plant's scalar :class:`clutch_plant.clutch_model.ClutchModel`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from clutch_plant.config import param
+from clutch_plant.plant import road_load_force_n
+
+__all__ = [
+    "Bound", "CandidateBounds", "ParamSpec", "Candidate", "CANDIDATES", "candidate_names",
+    "BatchClutch", "PARAM_PATHS",
+]
+
+
+@dataclass(frozen=True)
+class Bound:
+    """Fit range and scale of one candidate parameter (config/diagnose.yaml)."""
+
+    lo: float = param("SI", "lower bound of the fit")
+    hi: float = param("SI", "upper bound of the fit")
+    scale: float = param("SI", "typical magnitude (finite-difference step and trust-region scaling)", 0.0,
+                         lo_open=True)
+
+    def _validate(self) -> None:
+        if not self.hi > self.lo:
+            raise ValueError("hi: must be larger than lo")
+
+
+@dataclass(frozen=True)
+class CandidateBounds:
+    """Fit bounds of every candidate parameter, keyed like :data:`PARAM_PATHS`."""
+
+    fade_per_k: Bound
+    softening_per_k: Bound
+    touch_offset_m: Bound
+    touch_drift_m_per_k: Bound
+    convection_w_m2k: Bound
+    partition_scale: Bound
+    mu_delta: Bound
+    v_star_m_s: Bound
+    beta: Bound
+    tob_lag_s: Bound
+
+
+#: short name -> (model, dotted path in the parameter dataclasses, unit)
+PARAM_PATHS = {
+    "fade_per_k": ("plant", "friction.fade_per_k", "1/K"),
+    "softening_per_k": ("plant", "cushion.softening_per_k", "1/K"),
+    "touch_offset_m": ("plant", "clutch.touch_offset_m", "m"),
+    "touch_drift_m_per_k": ("plant", "clutch.touch_drift_m_per_k", "m/K"),
+    "convection_w_m2k": ("thermal", "convection_w_m2k", "W/(m^2 K)"),
+    "partition_scale": ("thermal", "interface.partition_scale", "-"),
+    "mu_delta": ("plant", "friction.mu_delta", "-"),
+    "v_star_m_s": ("plant", "friction.v_star_m_s", "m/s"),
+    "beta": ("plant", "friction.beta", "-"),
+    "tob_lag_s": ("plant", "actuator.tob_lag_s", "s"),
+}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    model: str       # 'plant' | 'thermal'
+    path: str        # dotted field path in PlantParams / ThermalParams
+    unit: str
+
+
+@dataclass(frozen=True)
+class Candidate:
+    name: str
+    title: str
+    params: tuple[str, ...]       # keys of PARAM_PATHS
+    uses_temperature: bool        # needs the thermal model in the loop to act
+
+    def specs(self) -> list[ParamSpec]:
+        return [ParamSpec(p, *PARAM_PATHS[p]) for p in self.params]
+
+
+CANDIDATES: tuple[Candidate, ...] = (
+    Candidate("friction_fade", "friction fade above ~250 degC (resin decomposition)", ("fade_per_k",), True),
+    Candidate("cushion_softening", "cushion-spring thermal softening", ("softening_per_k",), True),
+    Candidate("touch_point_drift", "touch-point offset and thermal drift", ("touch_offset_m", "touch_drift_m_per_k"),
+              True),
+    Candidate("convection", "convection coefficient differs from nominal", ("convection_w_m2k",), True),
+    Candidate("heat_partition", "heat partition differs from Charron (thermal contact)", ("partition_scale",),
+              True),
+    Candidate("slip_speed_friction", "slip-speed term of eq. (2) (mu_delta, v*)", ("mu_delta", "v_star_m_s"),
+              False),
+    Candidate("pressure_friction", "pressure term of eq. (1) (beta)", ("beta",), False),
+    Candidate("actuator_lag", "extra throwout-bearing (actuator) lag", ("tob_lag_s",), False),
+)
+
+
+def candidate_names() -> list[str]:
+    return [c.name for c in CANDIDATES]
+
+
+def get_path(obj, dotted: str):
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def replace_path(obj, dotted: str, value):
+    """``dataclasses.replace`` along a dotted path of nested frozen dataclasses."""
+    import dataclasses
+    head, _, rest = dotted.partition(".")
+    if not rest:
+        cur = getattr(obj, head)
+        if isinstance(cur, int) and not isinstance(cur, bool):
+            value = int(round(value))
+        return dataclasses.replace(obj, **{head: type(cur)(value) if isinstance(cur, float) else value})
+    return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})
+
+
+class BatchClutch:
+    """Eq. (1)-(3) for arrays: every parameter may be a scalar or an array of shape (B,).
+
+    Same equations and clipping as :class:`clutch_plant.clutch_model.ClutchModel`
+    (see that module's docstring); temperatures in K, positions in m, speeds in rad/s.
+    """
+
+    def __init__(self, plant, overrides: dict[str, np.ndarray] | None = None):
+        ov = overrides or {}
+        fr, cl, cu = plant.friction, plant.clutch, plant.cushion
+
+        def g(name, default):
+            return np.asarray(ov[name], float) if name in ov else float(default)
+
+        self.alpha = fr.alpha
+        self.beta = g("beta", fr.beta)
+        self.p0 = fr.p0_pa
+        self.mu_delta = g("mu_delta", fr.mu_delta)
+        self.v_star = g("v_star_m_s", fr.v_star_m_s)
+        self.table_t = np.asarray(fr.f_table_temp_k, float)
+        self.table_f = np.asarray(fr.f_table_value, float)
+        self.fade_onset = fr.fade_onset_k
+        self.fade_per_k = g("fade_per_k", fr.fade_per_k)
+        self.mu_floor = fr.mu_floor
+        self.n = float(cl.n_pairs)
+        self.area = cl.area_m2
+        self.rm = cl.mean_radius_m
+        self.lever = cl.lever_ratio
+        self.kiss0 = cl.touch_point_m + g("touch_offset_m", cl.touch_offset_m)
+        self.kiss_drift = g("touch_drift_m_per_k", cl.touch_drift_m_per_k)
+        self.kiss_ref = cl.touch_ref_temp_k
+        self.d_closed = cu.closed_deflection_m
+        self.f_closed = cu.closed_force_n
+        self.c1, self.c2, self.c3 = cu.shape_c1, cu.shape_c2, cu.shape_c3
+        self.k_soft = g("softening_per_k", cu.softening_per_k)
+        self.soft_ref = cu.softening_ref_temp_k
+        self.soft_min = cu.softening_min
+
+    def f_theta(self, temp_k):
+        f = np.interp(temp_k, self.table_t, self.table_f)
+        return f - self.fade_per_k * np.maximum(temp_k - self.fade_onset, 0.0)
+
+    def force(self, y_m, cushion_temp_k):
+        kiss = self.kiss0 + self.kiss_drift * (cushion_temp_k - self.kiss_ref)
+        d = np.clip(y_m / self.lever - kiss, 0.0, self.d_closed)
+        u = d / self.d_closed
+        s = np.maximum(1.0 - self.k_soft * (cushion_temp_k - self.soft_ref), self.soft_min)
+        return self.f_closed * s * u * (self.c1 + u * (self.c2 + u * self.c3))
+
+    def mu_inf(self, force_n, facing_temp_k):
+        mu = self.alpha + self.beta * force_n / (self.area * self.p0) + self.f_theta(facing_temp_k)
+        return np.maximum(mu, self.mu_floor)
+
+    def prep(self, cushion_temp_k, facing_temp_k):
+        """Temperature-dependent terms, constant over a control period: (kiss, softening, mu base)."""
+        kiss = self.kiss0 + self.kiss_drift * (cushion_temp_k - self.kiss_ref)
+        soft = self.f_closed * np.maximum(1.0 - self.k_soft * (cushion_temp_k - self.soft_ref), self.soft_min)
+        base = self.alpha + self.f_theta(facing_temp_k)
+        return kiss, soft, base
+
+    def fast(self, y_m, prep, abs_slip_rad_s):
+        """:meth:`capacity_and_slope` with the period terms of :meth:`prep` precomputed."""
+        kiss, soft, base = prep
+        d = np.clip(y_m / self.lever - kiss, 0.0, self.d_closed)
+        u = d / self.d_closed
+        f = soft * u * (self.c1 + u * (self.c2 + u * self.c3))
+        th = np.tanh(self.rm / self.v_star * abs_slip_rad_s)
+        mu_s = base + self.beta / (self.area * self.p0) * f
+        mu = mu_s + self.mu_delta * (th - 1.0)
+        k = self.n * self.rm * f
+        cap = k * np.maximum(mu, self.mu_floor)
+        slope = np.where(mu <= self.mu_floor, 0.0, k * self.mu_delta * self.rm / self.v_star * (1.0 - th * th))
+        stat = k * np.maximum(mu_s, self.mu_floor)
+        return cap, slope, stat
+
+    def capacity_and_slope(self, y_m, cushion_temp_k, facing_temp_k, slip_rad_s):
+        """(kinetic capacity T_fc(|slip|) [N m], dT_fc/d|slip| [N m s/rad], static capacity [N m])."""
+        f = self.force(y_m, cushion_temp_k)
+        th = np.tanh(self.rm * np.abs(slip_rad_s) / self.v_star)
+        mu_s = self.alpha + self.beta * f / (self.area * self.p0) + self.f_theta(facing_temp_k)
+        mu = mu_s + self.mu_delta * (th - 1.0)
+        k = self.n * self.rm * f
+        floor = mu <= self.mu_floor
+        cap = k * np.where(floor, self.mu_floor, mu)
+        slope = np.where(floor, 0.0, k * self.mu_delta * (1.0 - th * th) * self.rm / self.v_star)
+        stat = k * np.maximum(mu_s, self.mu_floor)
+        return cap, slope, stat
+
+
+# =========================================================================== thermal
+
+class ParametricThermal:
+    """The FE contact pair of :mod:`clutch_thermal.fe`, reduced, with h and the partition free.
+
+    In deviation from the air temperature ``theta = T - T_inf`` the FE system is
+    ``M theta' + (K_c + h R) theta = q (g b_f + (1 - g) b_p)`` (``clutch_thermal.rom``
+    docstring): conduction ``K_c`` and the unit-h Robin matrix ``R`` are separated by
+    assembling at two values of h, the facing / plate flux vectors ``b_f, b_p`` by
+    assembling at two partition factors (``g = min(1, gamma * partition_scale)``,
+    Charron's gamma of eq. (5)).  A rational-Krylov basis ``V`` (``rom.shifts_rad_s``)
+    built at h = lo, nominal, hi spans inputs and outputs for the whole h range; for
+    each h the reduced pencil is diagonalised (``V^T M V = I``, so one symmetric
+    eigenproblem ``K_r(h) phi = lambda phi``) and the modes are stepped with the FE
+    model's own scheme (Crank-Nicolson with the step-mean flux, two implicit-Euler half
+    steps after a reset or a flux jump larger than ``restart_jump_w_m2``), so the
+    difference to :class:`clutch_thermal.fe.FullThermalModel` is the projection error
+    alone (checked in ``test_diagnose_replay.py``).
+
+    Outputs (rows): ``interface_mean_k`` (theta_cm), ``cushion_mean_k`` (theta_cs), then
+    the probes ``probes_rz`` (thermocouples, (r, z) with z >= 0 in the pressure plate).
+    """
+
+    def __init__(self, thermal, radii, dt_s: float, probes_rz=(), h_range=(5.0, 100.0), shifts_rad_s=None,
+                 rel_tol=None):
+        import dataclasses as dc
+        from clutch_thermal.fe import assemble_contact_pair
+        from clutch_thermal.params import charron_partition
+        from clutch_thermal.rom import m_orthonormal_basis
+        from scipy.sparse.linalg import splu
+        import scipy.sparse as sp
+
+        self.params = thermal
+        self.dt_s = float(dt_s)
+        shifts_rad_s = thermal.rom.shifts_rad_s if shifts_rad_s is None else shifts_rad_s
+        rel_tol = thermal.rom.rel_tol if rel_tol is None else rel_tol
+        self.t_amb = thermal.ambient_temp_k
+        self.theta0 = thermal.initial_temp_k - thermal.ambient_temp_k
+        self.jump = thermal.restart_jump_w_m2
+        self.gamma = charron_partition(thermal.facing.material, thermal.plate.material)
+        if thermal.interface.model != "charron":
+            raise ValueError("interface.model: the diagnosis needs the 'charron' interface model")
+        h0 = thermal.convection_w_m2k
+        s0 = 1.0
+        base = dc.replace(thermal, interface=dc.replace(thermal.interface, partition_scale=s0))
+        sys0 = assemble_contact_pair(base, radii)
+        sys_h = assemble_contact_pair(dc.replace(base, convection_w_m2k=h0 + 1.0), radii)
+        s1 = 0.5 if self.gamma < 1.0 else 0.25
+        sys_g = assemble_contact_pair(dc.replace(base, interface=dc.replace(base.interface, partition_scale=s1)),
+                                      radii)
+        M = sys0.M
+        R = (sys_h.K - sys0.K).tocsr()
+        Kc = (sys0.K - h0 * R).tocsr()
+        g0, g1 = min(1.0, self.gamma * s0), min(1.0, self.gamma * s1)
+        dfp = (sys0.b_q - sys_g.b_q) / (g0 - g1)            # b_f - b_p
+        bp = sys0.b_q - g0 * dfp
+        bf = bp + dfp
+        probes = np.asarray(probes_rz, float).reshape(-1, 2)
+        rows = [sys0.C_out[1], sys0.C_out[4]]
+        if probes.size:
+            rows += list(sys0.probe_matrix(probes))
+        C = np.vstack(rows)
+        hs = sorted({max(h_range[0], 1e-3), max(h0, 1e-3), h_range[1]})
+        cols = [np.ones(M.shape[0])]
+        rhs = np.column_stack([bf, bp, C.T])
+        for h in hs:
+            Kh = (Kc + h * R).tocsc()
+            for s in shifts_rad_s:
+                cols.append(splu(sp.csc_matrix(s * M + Kh)).solve(rhs))
+        V = m_orthonormal_basis(np.column_stack(cols), M, rel_tol, 10 * thermal.rom.max_order)
+        self.order = V.shape[1]
+        self.Kc_r = V.T @ (Kc @ V)
+        self.R_r = V.T @ (R @ V)
+        self.bf_r = V.T @ bf
+        self.bp_r = V.T @ bp
+        self.C_r = C @ V
+        self.z1 = V.T @ (M @ np.ones(M.shape[0]))          # coordinates of the uniform field
+        self.n_out = C.shape[0]
+        self._modal: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def modal(self, h: float):
+        key = float(h)
+        m = self._modal.get(key)
+        if m is None:
+            import scipy.linalg as sla
+            K = self.Kc_r + key * self.R_r
+            lam, Phi = sla.eigh(0.5 * (K + K.T))
+            m = (np.maximum(lam, 0.0), Phi)
+            if len(self._modal) > 256:
+                self._modal.clear()
+            self._modal[key] = m
+        return m
+
+    def batch(self, h: np.ndarray, partition_scale: np.ndarray) -> "ThermalBatch":
+        return ThermalBatch(self, np.asarray(h, float), np.asarray(partition_scale, float))
+
+
+class ThermalBatch:
+    """Modal states of a batch of (h, partition) rows: ``eta`` (B, r)."""
+
+    def __init__(self, pt: ParametricThermal, h: np.ndarray, scale: np.ndarray):
+        B = h.size
+        r = pt.order
+        self.pt = pt
+        lam = np.empty((B, r))
+        bmix = np.empty((B, r))
+        Cm = np.empty((B, pt.n_out, r))
+        eta0 = np.empty((B, r))
+        g = np.minimum(1.0, pt.gamma * scale)
+        for u in np.unique(h):
+            idx = np.flatnonzero(h == u)
+            lm, Phi = pt.modal(u)
+            lam[idx] = lm
+            for i in idx:
+                bmix[i] = Phi.T @ (g[i] * pt.bf_r + (1.0 - g[i]) * pt.bp_r)
+            Cm[idx] = (pt.C_r @ Phi)[None]
+            eta0[idx] = (Phi.T @ pt.z1)[None] * pt.theta0
+        dt = pt.dt_s
+        d = 1.0 + 0.5 * dt * lam
+        self.a_cn = (1.0 - 0.5 * dt * lam) / d
+        self.b_cn = dt / d * bmix
+        self.a_ie = 1.0 / d
+        self.b_ie = 0.5 * dt / d * bmix
+        self.lam = lam
+        self.Cm = Cm
+        self.eta = eta0
+        self.q_prev = np.zeros(B)
+        self.restart = np.ones(B, dtype=bool)
+
+    def outputs(self) -> np.ndarray:
+        """(B, n_out) temperatures [K]."""
+        return np.einsum("bor,br->bo", self.Cm, self.eta) + self.pt.t_amb
+
+    def step(self, q: np.ndarray) -> None:
+        """One thermal step with the step-mean flux ``q`` (B,) [W/m^2] (before partition)."""
+        restart = self.restart | (np.abs(q - self.q_prev) > self.pt.jump)
+        qq = q[:, None]
+        cn = self.a_cn * self.eta + qq * self.b_cn
+        if restart.any():
+            ie = self.a_ie * (self.a_ie * self.eta + qq * self.b_ie) + qq * self.b_ie
+            self.eta = np.where(restart[:, None], ie, cn)
+        else:
+            self.eta = cn
+        self.restart[:] = False
+        self.q_prev = np.array(q, dtype=float)
+
+    def coast(self, n: int, want_outputs: bool) -> np.ndarray | None:
+        """``n`` steps with zero flux; returns (B, n_out, n) outputs after each step if wanted."""
+        if n <= 0:
+            return np.empty((self.eta.shape[0], self.pt.n_out, 0)) if want_outputs else None
+        zero = np.zeros(self.eta.shape[0])
+        self.step(zero)            # handles the restart of a flux jump to zero
+        out = None
+        if want_outputs:
+            k = np.arange(n - 1)
+            powers = self.a_cn[:, :, None] ** k[None, None, :]          # (B, r, n-1)
+            first = self.eta
+            traj = first[:, :, None] * powers                             # (B, r, n-1)
+            out = np.empty((self.eta.shape[0], self.pt.n_out, n))
+            out[:, :, 0] = np.einsum("bor,br->bo", self.Cm, first)
+            if n > 1:
+                out[:, :, 1:] = np.einsum("bor,brk->bok", self.Cm, traj * self.a_cn[:, :, None])
+            out += self.pt.t_amb
+        self.eta = self.eta * self.a_cn ** (n - 1)
+        return out
+
+
+# =========================================================================== replay
+
+@dataclass(frozen=True)
+class ReplaySettings:
+    """How the replay cuts the data (config/diagnose.yaml ``replay``)."""
+
+    window_min_pos_m: float = param("m", "a replay window needs the bearing beyond this position (clutch may "
+                                    "transmit)", 0.0)
+    window_pre_s: float = param("s", "replay window starts this long before the first slipping sample", 0.0)
+    window_post_s: float = param("s", "replay window ends this long after lock-up", 0.0)
+    slip_rad_s: float = param("rad/s", "|slip| above which a sample is slipping", 0.0, lo_open=True)
+    thermo_stride: int = param("samples", "compare temperature channels every this many samples", 1)
+    restart_smooth_samples: int = param("samples", "half width of the moving average of measured speeds used "
+                                        "at restarts", 0)
+    observer_tau_s: float = param("s", "time constant of the engine-speed output-error observer (0: pure "
+                                  "open-loop replay)", 0.0)
+    segment_s: float = param("s", "inside a window the speeds restart from the measurement this often "
+                             "(multiple shooting)", 0.0, lo_open=True)
+    virtual_probe_r_m: float = param("m", "radius of the virtual pressure-plate thermocouple (separating "
+                                     "measurement)", 0.0, lo_open=True)
+    virtual_probe_z_m: float = param("m", "depth of the virtual thermocouple below the plate friction surface",
+                                     0.0)
+    thermal_shifts_rad_s: tuple[float, ...] = param("1/s", "Laplace shifts of the diagnosis's thermal basis", 0.0)
+    thermal_rel_tol: float = param("-", "relative Gram eigenvalue below which basis directions are dropped", 0.0,
+                                   1e-3)
+    h_lo_w_m2k: float = param("W/(m^2 K)", "lowest convection coefficient the thermal basis must cover", 0.0,
+                              lo_open=True)
+    h_hi_w_m2k: float = param("W/(m^2 K)", "highest convection coefficient the thermal basis must cover", 0.0,
+                              lo_open=True)
+
+
+_THERMAL_CACHE: dict = {}
+
+
+def _parametric_thermal(thermal, radii, dt_s, probes, h_range, shifts, rel_tol):
+    key = (repr(thermal), radii.inner_m, radii.outer_m, dt_s, tuple(map(tuple, probes)), h_range, tuple(shifts),
+           rel_tol)
+    pt = _THERMAL_CACHE.get(key)
+    if pt is None:
+        if len(_THERMAL_CACHE) > 8:
+            _THERMAL_CACHE.clear()
+        pt = ParametricThermal(thermal, radii, dt_s, probes, h_range, shifts, rel_tol)
+        _THERMAL_CACHE[key] = pt
+    return pt
+
+
+class BatchReplay:
+    """Replay of measured data for a batch of parameter sets (rows of ``Theta``).
+
+    Vectorised twin of :meth:`clutch_plant.plant.Plant.step_replay` (same implicit
+    midpoint sub-steps, lock-up and break-away logic, a fixed gear per sample, no
+    synchronizer) coupled to :class:`ParametricThermal` exactly as the simulator couples
+    the plant and a thermal model: per control period the plant runs its sub-steps with
+    the temperatures of the previous thermal step, then the thermal model takes the
+    period-mean flux ``Q / n / A``.
+
+    The mechanical states are replayed in *windows* (multiple shooting): each window
+    starts from the measured speeds shortly before the clutch slips under load and ends
+    ``window_post_s`` after lock-up.  Outside the windows the clutch is open or locked:
+    no friction heat, and the driveline does not depend on any clutch parameter; the
+    thermal model runs through (it cools exactly).  Inputs at the sub-steps are linear
+    interpolations of the samples (measured bearing position and engine torque).
+
+    The engine speed is an open-loop integral of the small difference of two large
+    torques, and on a hot facing (mu falling with temperature) the replay is unstable:
+    a weak output-error observer ``L (omega_e,meas - omega_e)``, ``L = J_e / tau_obs``,
+    is added to the engine torque.  A clutch-torque error ``dT`` then shows as a speed
+    deviation ``dT / L`` (about 2.5 rad/s per N m at tau_obs = 0.5 s) instead of a
+    ramp, and sensor noise enters low-passed.  Optionally the speeds also restart from a
+    local quadratic fit of the measurement every ``segment_s`` (multiple shooting).
+    """
+
+    def __init__(self, data, plant, thermal, settings: ReplaySettings):
+        import math
+        self.data = data
+        self.plant = plant
+        self.thermal = thermal
+        self.s = settings
+        sim = plant.sim
+        self.dt = sim.control_period_s
+        self.nsub = sim.substeps_per_period
+        self.h = self.dt / self.nsub
+        if abs(thermal.dt_s - self.dt) > 1e-12:
+            raise ValueError(f"thermal dt_s {thermal.dt_s:g} s must equal the plant control period {self.dt:g} s")
+        t = data.t_s
+        self.t_grid = np.arange(t[0], t[-1] + 0.5 * self.dt, self.dt)
+        tg = self.t_grid
+        n = tg.size
+        self.n = n
+        ch = data.channels
+
+        def on_grid(name, default=None):
+            if name in ch:
+                return np.interp(tg, t, ch[name])
+            return np.full(n, default, float)
+
+        self.y_meas = on_grid("actuator_pos_m")
+        self.te_meas = on_grid("engine_torque_nm")
+        self.we_meas = on_grid("omega_engine_rad_s")
+        self.wc_meas = on_grid("omega_clutch_rad_s")
+        # restarts of the speeds use a local quadratic (Savitzky-Golay) fit of the measured speeds:
+        # unbiased for curved speed traces, sensor noise reduced about 3x for 2k+1 = 21
+        from scipy.signal import savgol_filter
+        k = settings.restart_smooth_samples
+        if 2 * k + 1 <= n and k > 1:
+            self.we_s = savgol_filter(self.we_meas, 2 * k + 1, 2)
+            self.wc_s = savgol_filter(self.wc_meas, 2 * k + 1, 2)
+        else:
+            self.we_s, self.wc_s = self.we_meas.copy(), self.wc_meas.copy()
+        slip_m = np.abs(self.we_meas - self.wc_meas) > settings.slip_rad_s
+        # a restart is clean where the lock state does not change within the smoothing window
+        change = np.zeros(n, dtype=bool)
+        change[1:] = slip_m[1:] != slip_m[:-1]
+        cs = np.concatenate([[0], np.cumsum(change)])
+        lo_i = np.clip(np.arange(n) - k - 1, 0, n)
+        hi_i = np.clip(np.arange(n) + k + 1, 0, n)
+        self.clean_restart = (cs[hi_i] - cs[lo_i]) == 0
+        if "gear" in ch:
+            idx = np.clip(np.searchsorted(t, tg, side="right") - 1, 0, t.size - 1)
+            gear = ch["gear"][idx].astype(int)
+        else:
+            gear = np.ones(n, dtype=int)
+        gear = np.clip(gear, 0, plant.n_gears)
+        self.ratio = np.array([plant.gear_ratio(int(g)) for g in range(plant.n_gears + 1)])[gear]
+        self.grade = on_grid("road_grade_rad", 0.0)
+        self.mass = on_grid("vehicle_mass_kg", plant.vehicle.mass_kg)
+        self.v_meas = on_grid("vehicle_speed_m_s", math.nan) if "vehicle_speed_m_s" in ch else None
+        eidx = np.clip(np.searchsorted(t, tg, side="right") - 1, 0, t.size - 1)
+        self.engagement = data.engagement[eidx]
+        self.windows = self._windows()
+        self.in_window = np.zeros(n, dtype=bool)
+        for a, b in self.windows:
+            self.in_window[a:b] = True
+        radii = _facing_radii(plant)
+        self.tc_names = sorted(data.thermocouples)
+        probes = [data.thermocouples[k] for k in self.tc_names]
+        probes.append((settings.virtual_probe_r_m, settings.virtual_probe_z_m))
+        self.pt = _parametric_thermal(thermal, radii, self.dt, probes, (settings.h_lo_w_m2k, settings.h_hi_w_m2k),
+                                      settings.thermal_shifts_rad_s, settings.thermal_rel_tol)
+        self.thermo_idx = np.arange(0, n, settings.thermo_stride)
+        self.area = plant.clutch.area_m2
+        self.n_pairs = plant.clutch.n_pairs
+        self._veh_cache: dict = {}
+        self.names = list(PARAM_PATHS)
+        self.theta0 = np.array([self.nominal(p) for p in self.names])
+
+    def _vehicle(self, mass_kg: float):
+        """The plant's vehicle parameters at the measured test mass (cached)."""
+        import dataclasses
+        key = float(mass_kg)
+        veh = self._veh_cache.get(key)
+        if veh is None:
+            veh = dataclasses.replace(self.plant.vehicle, mass_kg=key)
+            self._veh_cache[key] = veh
+        return veh
+
+    def nominal(self, short: str) -> float:
+        model, path, _ = PARAM_PATHS[short]
+        return float(get_path(self.plant if model == "plant" else self.thermal, path))
+
+    # ------------------------------------------------------------------ windows
+    def _windows(self) -> list[tuple[int, int]]:
+        s = self.s
+        slip = np.abs(self.we_meas - self.wc_meas) > s.slip_rad_s
+        active = slip & (self.y_meas >= s.window_min_pos_m)
+        pre = int(round(s.window_pre_s / self.dt))
+        post = int(round(s.window_post_s / self.dt))
+        out: list[tuple[int, int]] = []
+        eng = self.engagement
+        for e in np.unique(eng):
+            idx = np.flatnonzero(eng == e)
+            lo, hi = idx[0], idx[-1] + 1
+            act = np.flatnonzero(active[lo:hi]) + lo
+            if act.size == 0:
+                continue
+            # split into runs of activity, dilate, merge
+            runs = np.split(act, np.flatnonzero(np.diff(act) > 1) + 1)
+            for r in runs:
+                a = max(lo, r[0] - pre)
+                b = r[-1] + 1
+                # extend past lock-up while the clutch stays closed (an open clutch no longer
+                # governs the disc: brakes may act)
+                while b < min(hi, r[-1] + 1 + post) and self.y_meas[b] >= s.window_min_pos_m:
+                    b += 1
+                if out and a <= out[-1][1] and eng[out[-1][0]] == e:
+                    out[-1] = (out[-1][0], max(out[-1][1], b))
+                else:
+                    out.append((a, b))
+        return out
+
+    def _compared(self, a: int) -> bool:
+        a0 = max(a - 1, 0)
+        return not abs(self.we_meas[a0] - self.wc_meas[a0]) < self.s.slip_rad_s
+
+    def compared_mask(self) -> np.ndarray:
+        """Grid samples whose mechanical channels are compared (bool, (n,))."""
+        m = np.zeros(self.n, dtype=bool)
+        for a, b in self.windows:
+            if self._compared(a):
+                m[a:b] = True
+        return m
+
+    # ------------------------------------------------------------------ run
+    def run(self, Theta: np.ndarray, want_virtual: bool = False) -> dict[str, np.ndarray]:
+        """Simulated channels for every row of ``Theta`` (B, P) (columns ``self.names``).
+
+        Returns arrays (B, n_grid) for ``omega_engine_rad_s``, ``omega_clutch_rad_s``,
+        ``clutch_torque_nm``, ``vehicle_speed_m_s`` (NaN outside the windows), the
+        facing and cushion temperatures and every thermocouple (all samples; between
+        thermo-stride samples NaN unless ``want_virtual``), and ``tc_virtual_k``.
+        """
+        Theta = np.atleast_2d(np.asarray(Theta, float))
+        B = Theta.shape[0]
+        col = {name: Theta[:, i] for i, name in enumerate(self.names)}
+        cl = BatchClutch(self.plant, {k: col[k] for k in ("beta", "mu_delta", "v_star_m_s", "fade_per_k",
+                                                        "touch_offset_m", "touch_drift_m_per_k",
+                                                        "softening_per_k")})
+        tb = self.pt.batch(col["convection_w_m2k"], col["partition_scale"])
+        tau = col["tob_lag_s"]
+        a_lag = np.where(tau > 0.0, 1.0 - np.exp(-self.h / np.maximum(tau, 1e-12)), 1.0)
+        n = self.n
+        nan = np.full((B, n), np.nan)
+        out = {k: nan.copy() for k in ("omega_engine_rad_s", "omega_clutch_rad_s", "clutch_torque_nm",
+                                       "vehicle_speed_m_s", "heat_flux_w_m2")}
+        therm = np.full((B, self.pt.n_out, n), np.nan)
+        t_next = 0
+        for (a, b) in self.windows:
+            want = want_virtual or bool(self.tc_names)
+            if a > t_next:
+                seg = tb.coast(a - t_next, want)
+                if want:
+                    therm[:, :, t_next:a] = seg
+            self._window(a, b, B, cl, tb, a_lag, out, therm)
+            if not self._compared(a):
+                # a window that starts locked (clutch opening under load) starts from an estimated
+                # shaft twist: its heat is kept, its speeds are not compared
+                for kname in ("omega_engine_rad_s", "omega_clutch_rad_s", "clutch_torque_nm",
+                              "vehicle_speed_m_s"):
+                    out[kname][:, a:b] = np.nan
+            t_next = b
+        if n > t_next:
+            seg = tb.coast(n - t_next, want_virtual or bool(self.tc_names))
+            if seg is not None:
+                therm[:, :, t_next:n] = seg
+        out["facing_temp_k"] = therm[:, 0]
+        out["cushion_temp_k"] = therm[:, 1]
+        for i, name in enumerate(self.tc_names):
+            out[name] = therm[:, 2 + i]
+        out["tc_virtual_k"] = therm[:, -1]
+        return out
+
+    def _window(self, a, b, B, cl, tb, a_lag, out, therm):
+        p = self.plant
+        e, d, v = p.engine, p.driveline, p.vehicle
+        je = e.inertia_kg_m2
+        j1 = d.disc_inertia_kg_m2 + d.gearbox_input_inertia_kg_m2
+        r = v.tyre_radius_m
+        k, c = d.shaft_stiffness_nm_rad, d.shaft_damping_nm_s_rad
+        hs = self.h
+        hh = 0.5 * hs
+        nsub = self.nsub
+        qscale = 1.0 / (self.dt * self.n_pairs * self.area)
+        # initial state: the measurement at the sample before the first replayed period
+        a0 = max(a - 1, 0)
+        i0 = self.ratio[a0]
+        we = np.full(B, self.we_s[a0])
+        wc = np.full(B, self.wc_s[a0])
+        # wheels from the disc through the gear (the drive shafts untwisted): consistent with wc
+        ww = np.full(B, self.wc_s[a0] / i0 if i0 > 0 else 0.0)
+        theta = np.zeros(B)
+        y = np.full(B, self.y_meas[a0])
+        locked = np.full(B, abs(self.we_meas[a0] - self.wc_meas[a0]) < self.s.slip_rad_s)
+        if locked.any() and i0 > 0.0:
+            # locked start: the drive shafts carry the torque that accelerates the vehicle and
+            # overcomes the road load; quasi-static twist from the measured acceleration
+            # (mean over the preceding 0.1 s)
+            m = max(a0 - int(round(0.1 / self.dt)), 0)
+            acc = (self.we_meas[a0] - self.we_meas[m]) / max((a0 - m) * self.dt, self.dt)
+            ts = i0 * (self.te_meas[a0] - (je + j1) * acc)
+            theta = np.full(B, ts / k)
+            wc = we.copy()
+        seg = max(1, int(round(self.s.segment_s / self.dt)))
+        l_obs = je / self.s.observer_tau_s if self.s.observer_tau_s > 0 else 0.0
+        no_lag = bool(np.all(a_lag == 1.0))
+        for jidx in range(a, b):
+            if jidx > a and (jidx - a) % seg == 0 and self.clean_restart[jidx - 1]:
+                # multiple shooting: restart the two speeds (open-loop integrators of small torque
+                # differences) from the measurement; the driveline states carry on
+                jm = jidx - 1
+                lk = abs(self.we_meas[jm] - self.wc_meas[jm]) < self.s.slip_rad_s
+                if lk:
+                    locked = np.full(B, True)
+                    we = np.full(B, self.we_s[jm])
+                    wc = we.copy()
+                else:
+                    # slipping: only the engine speed (the drifting integrator) restarts; the disc
+                    # stays with the driveline it is tied to
+                    locked = np.full(B, False)
+                    we = np.full(B, self.we_s[jm])
+            temps = tb.outputs()
+            prep = cl.prep(temps[:, 1], temps[:, 0])
+            i = self.ratio[jidx]
+            j2 = self.mass[jidx] * r * r + v.wheel_inertia_kg_m2
+            veh = self._vehicle(self.mass[jidx])
+            grade = float(self.grade[jidx])
+            jp = max(jidx - 1, 0)
+            heat = np.zeros(B)
+            for sidx in range(nsub):
+                f = (sidx + 1) / nsub
+                y_m = self.y_meas[jp] + (self.y_meas[jidx] - self.y_meas[jp]) * f
+                te = self.te_meas[jp] + (self.te_meas[jidx] - self.te_meas[jp]) * f
+                if l_obs > 0.0:
+                    # output-error observer on the engine speed (see class docstring)
+                    f0 = sidx / nsub   # the measured speed at the start of the sub-step, like `we`
+                    w_m = self.we_meas[jp] + (self.we_meas[jidx] - self.we_meas[jp]) * f0
+                    te = te + l_obs * (w_m - we)
+                y = y_m if no_lag else y + (y_m - y) * a_lag
+                s0 = we - wc
+                cap, slope, cap_s = cl.fast(y, prep, np.abs(s0))
+                tr = road_load_force_n(ww * r, veh, grade) * r
+                we0, wc0, ww0, th0 = we, wc, ww, theta
+                any_locked = bool(locked.any())
+                if any_locked:
+                    tf_l, w_l, ww_l, th_l = _locked_step(te, tr, i, hs, je, j1, j2, k, c, we0, ww0, th0)
+                    ok_l = locked & (np.abs(tf_l) <= cap_s)
+                    all_ok = bool(ok_l.all())
+                    sgn = np.where(locked, np.where(tf_l > 0.0, 1.0, -1.0), np.where(s0 > 0.0, 1.0, -1.0))
+                else:
+                    all_ok = False
+                    sgn = np.where(s0 > 0.0, 1.0, -1.0)
+                if all_ok:
+                    we, wc, ww, theta, tf_n = w_l, w_l, ww_l, th_l, tf_l
+                    continue
+                tf_s, we_s, wc_s, ww_s, th_s = _slip_step(te, tr, i, hs, je, j1, j2, k, c, we0, wc0, ww0, th0,
+                                                          cap, slope, sgn)
+                dheat = tf_s * hs * (0.5 * (we0 + we_s) - 0.5 * (wc0 + wc_s))
+                if any_locked:
+                    we_n = np.where(ok_l, w_l, we_s)
+                    wc_n = np.where(ok_l, w_l, wc_s)
+                    ww_n = np.where(ok_l, ww_l, ww_s)
+                    th_n = np.where(ok_l, th_l, th_s)
+                    tf_n = np.where(ok_l, tf_l, tf_s)
+                    dheat = np.where(ok_l, 0.0, dheat)
+                    lock_n = ok_l.copy()
+                    crossed = (~locked) & (s0 != 0.0) & ((we_s - wc_s) * sgn <= 0.0)
+                else:
+                    we_n, wc_n, ww_n, th_n, tf_n = we_s, wc_s, ww_s, th_s, tf_s
+                    lock_n = np.zeros(B, dtype=bool)
+                    crossed = (s0 != 0.0) & ((we_s - wc_s) * sgn <= 0.0)
+                if crossed.any():
+                    jt = je + j1
+                    wm = (je * we0 + j1 * wc0) / jt
+                    merge_heat = 0.5 * je * j1 / jt * s0 * s0
+                    tf_m, w_m2, ww_m, th_m = _locked_step(te, tr, i, hs, je, j1, j2, k, c, wm, ww0, th0)
+                    ok_m = np.abs(tf_m) <= cap_s
+                    # failed lock: slip from the merged speeds with the needed torque's sign
+                    cap0, slope0, _ = cl.fast(y, prep, np.zeros(B))
+                    sg2 = np.where(tf_m > 0.0, 1.0, -1.0)
+                    tf2, we2, wc2, ww2, th2 = _slip_step(te, tr, i, hs, je, j1, j2, k, c, wm, wm, ww0, th0,
+                                                         cap0, slope0, sg2)
+                    heat2 = tf2 * hs * (0.5 * (wm + we2) - 0.5 * (wm + wc2))
+                    sel_l = crossed & ok_m
+                    sel_s = crossed & ~ok_m
+                    we_n = np.where(sel_l, w_m2, np.where(sel_s, we2, we_n))
+                    wc_n = np.where(sel_l, w_m2, np.where(sel_s, wc2, wc_n))
+                    ww_n = np.where(sel_l, ww_m, np.where(sel_s, ww2, ww_n))
+                    th_n = np.where(sel_l, th_m, np.where(sel_s, th2, th_n))
+                    tf_n = np.where(sel_l, tf_m, np.where(sel_s, tf2, tf_n))
+                    dheat = np.where(crossed, merge_heat + np.where(ok_m, 0.0, heat2), dheat)
+                    lock_n = lock_n | sel_l
+                we, wc, ww, theta, locked = we_n, wc_n, ww_n, th_n, lock_n
+                heat = heat + dheat
+            q = heat * qscale
+            tb.step(q)
+            out["omega_engine_rad_s"][:, jidx] = we
+            out["omega_clutch_rad_s"][:, jidx] = wc
+            out["vehicle_speed_m_s"][:, jidx] = ww * r
+            out["clutch_torque_nm"][:, jidx] = tf_n
+            out["heat_flux_w_m2"][:, jidx] = q
+            therm[:, :, jidx] = tb.outputs()
+
+
+def _locked_step(te, tr, i, dt, je, j1, j2, k, c, w0, ww0, theta):
+    """Plant._locked_step for arrays (geared, i > 0, or neutral without synchronizer)."""
+    h = 0.5 * dt
+    j = je + j1
+    if i > 0.0:
+        c1 = k * h + c
+        x0 = w0 / i - ww0
+        a22 = 1.0 + c1 * h * (1.0 / (i * i * j) + 1.0 / j2)
+        ts = (k * theta + c1 * (x0 + h * te / (i * j) + h * tr / j2)) / a22
+        w1 = w0 + dt / j * (te - ts / i)
+        ww1 = ww0 + dt / j2 * (ts - tr)
+        xm = 0.5 * (w1 + w0) / i - 0.5 * (ww1 + ww0)
+        theta1 = theta + dt * xm
+    else:
+        w1 = w0 + dt / j * te
+        ww1 = ww0 - dt / j2 * tr
+        theta1 = theta
+    return te - je * (w1 - w0) / dt, w1, ww1, theta1
+
+
+def _slip_step(te, tr, i, dt, je, j1, j2, k, c, we0, wc0, ww0, theta, cap, slope, sgn):
+    """Plant._slip_step for arrays: friction implicit through its slope."""
+    h = 0.5 * dt
+    t0 = sgn * cap
+    kf = slope
+    if i > 0.0:
+        c1 = k * h + c
+        x0 = wc0 / i - ww0
+        a11 = 1.0 + kf * h * (1.0 / je + 1.0 / j1)
+        a12 = -kf * h / (i * j1)
+        b1 = t0 + kf * h * te / je
+        a21 = -c1 * h / (i * j1)
+        a22 = 1.0 + c1 * h * (1.0 / (i * i * j1) + 1.0 / j2)
+        b2 = k * theta + c1 * (x0 + h * tr / j2)
+        det = a11 * a22 - a12 * a21
+        tf = (b1 * a22 - a12 * b2) / det
+        ts = (a11 * b2 - a21 * b1) / det
+        wc1 = wc0 + dt / j1 * (tf - ts / i)
+        ww1 = ww0 + dt / j2 * (ts - tr)
+        xm = 0.5 * (wc1 + wc0) / i - 0.5 * (ww1 + ww0)
+        theta1 = theta + dt * xm
+    else:
+        tf = (t0 + kf * h * te / je) / (1.0 + kf * h * (1.0 / je + 1.0 / j1))
+        wc1 = wc0 + dt / j1 * tf
+        ww1 = ww0 - dt / j2 * tr
+        theta1 = theta
+    we1 = we0 + dt / je * (te - tf)
+    return tf, we1, wc1, ww1, theta1
+
+
+def _facing_radii(plant):
+    from clutch_thermal.params import FacingRadii
+    return FacingRadii(plant.clutch.r_inner_m, plant.clutch.r_outer_m)

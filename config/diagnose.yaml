@@ -1,0 +1,152 @@
+# clutch diagnose: measured-data validation and diagnosis settings (issue #6).
+# Schema (unit, range, meaning): clutch_analysis/measured.py (MeasuredLimits) and
+# clutch_analysis/diagnose.py (DiagnoseSettings).
+diagnose_node:
+  ros__parameters:
+    measured:
+      omega:
+        max_abs: 1100.0       # [rad/s] 10 500 rpm: above any passenger-car or truck engine; rpm data exceed it
+        min_peak: 20.0        # [rad/s] 190 rpm: an engine log always runs above idle/2; krpm data stay below
+      pos:
+        max_abs: 0.05         # [m] 50 mm: beyond any throwout bearing travel (typ. 8-12 mm); mm data exceed it
+        min_peak: 0.0005      # [m] 0.5 mm: an engagement moves the bearing more than this
+      torque:
+        max_abs: 5000.0       # [N m] above heavy-truck engine torque (about 3000 N m)
+        min_peak: 5.0         # [N m] a launch always needs more; kN m data stay below
+      speed:
+        max_abs: 100.0        # [m/s] 360 km/h
+        min_peak: 0.0         # [m/s] a log may stand still
+      grade:
+        max_abs: 0.6          # [rad] 34 deg, steeper than any road; percent or degree data exceed it
+        min_peak: 0.0         # [rad] flat road allowed
+      mass:
+        max_abs: 60000.0      # [kg] heavy truck with trailer
+        min_peak: 300.0       # [kg] lighter than any car: t instead of kg
+      temp_min_k: 200.0       # [K] -73 degC; degC data (20..400) fall below it
+      temp_max_k: 1000.0      # [K] far above facing decomposition (about 600 K)
+      max_dt_s: 0.5           # [s] slower logging cannot resolve an engagement; ms data exceed it
+      min_dt_s: 0.00001       # [s] 100 kHz; us or ns time stamps fall below
+      max_gap_factor: 20.0    # [1] a gap of more than 20 periods is a spliced or truncated log
+      max_nan_run_samples: 3  # [samples] dropouts up to 3 samples are interpolated (30 ms at 100 Hz)
+      min_samples: 50         # [samples] fewer cannot hold one engagement
+      lock_slip_rad_s: 2.0    # [rad/s] |slip| below this counts as locked for segmentation (about 20 rpm)
+      lock_min_s: 0.3         # [s] a locked interval this long ends an engagement
+    replay:
+      window_min_pos_m: 0.004   # [m] bearing beyond 4 mm: within 2 mm of the nominal kiss point (6 mm = 4 x 1.5 mm, plant.yaml)
+      window_pre_s: 0.3         # [s] replay starts 0.3 s before slip under load (covers a 0.3 s actuator lag)
+      window_post_s: 0.5        # [s] 0.5 s after lock-up: two periods of the ~9 Hz disc mode, lock-up transient decayed
+      slip_rad_s: 2.0           # [rad/s] |slip| above which a sample is slipping (about 20 rpm)
+      restart_smooth_samples: 10 # [samples] restarts use a 21-sample (0.2 s) local quadratic fit of the measured speeds
+      observer_tau_s: 0.1       # [s] engine-speed observer: 1 N m of clutch-torque error shows as 0.5 rad/s (J_e 0.2 kg m^2, 3 noise sigmas); keeps the hot-facing replay stable
+      segment_s: 1000.0         # [s] restart period of the speeds inside a window (1000: never, the observer suffices)
+      thermo_stride: 10         # [samples] temperatures compared at 10 Hz (they change over seconds)
+      virtual_probe_r_m: 0.0975 # [m] suggested pressure-plate thermocouple: near the mean friction radius (R_m, plant.yaml radii)
+      virtual_probe_z_m: 0.003  # [m] 3 mm below the plate friction surface: typical drilled thermocouple depth
+      thermal_shifts_rad_s: [0.0, 0.0001, 0.00018, 0.00032, 0.00056, 0.001, 0.0018, 0.0032, 0.0056, 0.01, 0.018, 0.032, 0.056, 0.1, 0.18, 0.32, 0.56, 1.0, 1.8, 3.2, 5.6, 10.0, 18.0, 32.0, 56.0, 100.0, 180.0, 320.0, 560.0, 1000.0]  # [1/s] log-spaced 1e-4..1e3: < 1e-5 K from the FE model (test_diagnose_replay.py)
+      thermal_rel_tol: 1.0e-12  # [-] keeps ~90 directions
+      h_lo_w_m2k: 2.0           # [W/(m^2 K)] lowest h the thermal basis covers (still air, well below the paper's 20)
+      h_hi_w_m2k: 200.0         # [W/(m^2 K)] highest h (strongly ventilated bell housing)
+    generator:
+      sample_period_s: 0.01       # [s] 100 Hz logging = the plant control period (plant.yaml sim.control_period_s)
+      default_recipe: "launch,heavy*4,hill_start,heavy*2"   # [-] 8 engagements; severe ones back to back pass 250 degC
+      thermocouple_r_m: 0.0975    # [m] pressure-plate thermocouple near the mean friction radius
+      thermocouple_z_m: 0.003     # [m] 3 mm below the plate friction surface (drilled blind hole)
+      noise:
+        omega_rad_s: 0.15         # [rad/s] 1.4 rpm: incremental speed sensor after 100 Hz filtering
+        pos_m: 0.000001           # [m] 1 um: bearing position sensor (LVDT, 14 bit over 10 mm, filtered)
+        engine_torque_nm: 0.1     # [N m] ECU torque estimate: model-based and smooth at 100 Hz (its bias is not modelled)
+        clutch_torque_nm: 1.5     # [N m] bench torque flange, 0.3 % of 500 N m
+        speed_m_s: 0.02           # [m/s] wheel-speed derived vehicle speed
+        temp_k: 0.3               # [K] type-K thermocouple with cold-junction compensation
+      driver:
+        kp_nm_s_rad: 3.0          # [N m s/rad] engine speed PI of the rig driver/ECU (settles in ~0.3 s with J_e 0.2)
+        ki_nm_rad: 15.0           # [N m/rad] engine speed PI integral gain
+        ref_rise_s: 0.6           # [s] engine speed reference rise idle -> launch speed
+        pre_kiss_m: 0.0005        # [m] bearing approach ends 0.5 mm before the nominal kiss point
+        approach_s: 0.15          # [s] fast approach open -> ramp start
+        open_s: 0.3               # [s] clutch opening after the engaged phase
+        torque_rise_s: 0.5        # [s] wanted clutch torque rise at the launch
+        close_slip_rad_s: 10.0    # [rad/s] near lock-up the bearing closes fully
+        close_s: 0.3              # [s] closing time near lock-up
+        torque_margin: 0.8        # [-] the TCU keeps 20 % of the engine's full load for its speed control
+        brake_decel_m_s2: 4.0     # [m/s^2] firm braking to rest
+        closed_margin_m: 0.0003   # [m] bearing 0.3 mm beyond the closed point (full clamp load)
+      manoeuvres:
+        launch:                   # paper manoeuvre 1 style: flat road, nominal car
+          mass_kg: 1500.0         # [kg] plant.yaml vehicle.mass_kg
+          grade_rad: 0.0          # [rad] flat
+          launch_speed_rad_s: 160.0   # [rad/s] 1530 rpm
+          slip_s: 4.0             # [s] longest slip phase
+          launch_torque_nm: 100.0 # [N m] wanted clutch torque while slipping
+          engaged_s: 2.0          # [s] engaged phase
+          engaged_torque_nm: 10.0 # [N m] gentle acceleration
+          pause_s: 1.0            # [s] at rest before the launch
+        hill_start:               # 12 % grade
+          mass_kg: 1500.0         # [kg] nominal car
+          grade_rad: 0.12         # [rad] 12 % hill
+          launch_speed_rad_s: 200.0   # [rad/s] 1900 rpm
+          slip_s: 5.0             # [s] longest slip phase
+          launch_torque_nm: 150.0 # [N m] road load 35 N m at the engine + acceleration
+          engaged_s: 1.5          # [s]
+          engaged_torque_nm: 5.0  # [N m]
+          pause_s: 0.8            # [s]
+        heavy:                    # loaded car with trailer on a grade: the severe case
+          mass_kg: 3000.0         # [kg] car + loaded trailer
+          grade_rad: 0.10         # [rad] 10 % grade
+          launch_speed_rad_s: 240.0   # [rad/s] 2300 rpm
+          slip_s: 6.0             # [s] longest slip phase
+          launch_torque_nm: 190.0 # [N m] road load 64 N m at the engine + acceleration (engine max ~240 N m)
+          engaged_s: 0.5          # [s]
+          engaged_torque_nm: 5.0  # [N m]
+          pause_s: 0.3            # [s]
+      effects:                    # realistic magnitudes of the hidden effects (uniform draw)
+        fade_per_k: {lo: 0.0015, hi: 0.004}            # [1/K] f drops 0.075-0.2 at 300 degC (Fig. 2 knee steeper)
+        softening_per_k: {lo: 0.0020, hi: 0.0035}      # [1/K] 2.5-4.4 x the nominal Fig. 4 trend
+        touch_offset_m: {lo: 0.00008, hi: 0.00015}     # [m] 0.08-0.15 mm facing wear / adjuster error at the plate
+        touch_drift_m_per_k: {lo: 0.000001, hi: 0.000002}  # [m/K] 0.1-0.2 mm per 100 K stack expansion
+        convection_w_m2k: {lo: 50.0, hi: 90.0}         # [W/(m^2 K)] ventilated housing, 2.5-4.5 x the paper's 20
+        partition_scale: {lo: 3.0, hi: 6.0}            # [-] 3-6 x Charron's gamma (poor plate contact)
+        mu_delta: {lo: 0.16, hi: 0.24}                 # [-] paper 0.09: stronger slip-speed dependence
+        v_star_m_s: {lo: 1.2, hi: 2.0}                 # [m/s] paper 0.5
+        beta: {lo: 0.20, hi: 0.28}                     # [-] paper 0.11
+        tob_lag_s: {lo: 0.04, hi: 0.10}                # [s] hydraulic release bearing lag
+    diagnosis:
+      noise_ratio_threshold: 1.3   # [-] a channel disagrees when its replay RMSE exceeds 1.3 x its sensor noise (null replays of generated data stay below 1.1)
+      min_score: 0.3               # [-] a cause must explain >= 30 % of the excess (above-noise) held-out error
+      min_delta_bic: 10.0          # [-] and improve BIC by >= 10 ("very strong", Kass & Raftery 1995)
+      min_extra_score: 0.3         # [-] a further cause must explain >= 30 % of what the first leaves
+      min_significance: 3.0        # [-] ... with a parameter >= 3 sigma (autocorrelation-inflated) away from nominal
+      tie_rel: 0.1                 # [-] two causes tie when their held-out mean square errors (noise included) differ by < 10 %
+      tie_t: 2.0                   # [-] ... or their per-engagement held-out loss difference is not significant (|t| < 2, about 5 %)
+      confusion_corr: 0.9          # [-] ... and are confused when their fitted corrections correlate this much
+      separation_ratio: 3.0        # [-] a measurement separates two causes when their predictions differ by 3 sensor sigmas (RMS)
+      max_causes: 2                # [-] at most two causes are combined in the extended model
+      complete_score: 0.99         # [-] no second cause is sought when the first removes 99 % of the above-noise held-out error
+      max_pool: 3                  # [-] a second cause is tried among the three best remaining candidates
+      max_nfev: 10                 # [-] model evaluations per least-squares fit (each evaluation is one batch)
+      xtol: 0.0001                 # [-] relative step tolerance: 1e-4 of a parameter is far below its uncertainty
+      ftol: 0.0001                 # [-] relative cost change at which a fit stops
+      loeo_steps: 1                # [-] Gauss-Newton steps per left-out fold (1 = one-step approximation)
+      rel_step: 0.01               # [-] finite-difference step as a fraction of the parameter scale
+      lb_lags: 20                  # [-] Ljung-Box lags (0.2 s at 100 Hz)
+      temp_bins_c: [100.0, 200.0, 250.0, 300.0]   # [degC] facing-temperature ranges of the residual table (250: fade onset, Fig. 2)
+      sigma_floor:
+        omega_rad_s: 0.01          # [rad/s] noise floor (quantisation of a 0.1 rpm resolution)
+        torque_nm: 0.05            # [N m] noise floor
+        speed_m_s: 0.001           # [m/s] noise floor
+        temp_k: 0.02               # [K] noise floor
+      sensor_sigma:                # noise of a sensor that is not fitted yet (separating measurement)
+        torque_nm: 1.5             # [N m] bench torque flange, 0.3 % of 500 N m
+        temp_k: 0.3                # [K] type-K thermocouple
+        speed_m_s: 0.02            # [m/s] vehicle speed
+    candidates:                    # fit bounds and scales (plausible physical ranges)
+      fade_per_k: {lo: 0.0, hi: 0.01, scale: 0.002}              # [1/K] up to 0.5 loss of f at 300 degC
+      softening_per_k: {lo: 0.0, hi: 0.006, scale: 0.001}        # [1/K] 0..7 x the Fig. 4 trend
+      touch_offset_m: {lo: -0.0008, hi: 0.0008, scale: 0.0002}   # [m] +-0.8 mm plate travel (wear/adjuster)
+      touch_drift_m_per_k: {lo: -0.00001, hi: 0.00001, scale: 0.000002}  # [m/K] +-1 mm per 100 K
+      convection_w_m2k: {lo: 2.0, hi: 200.0, scale: 20.0}        # [W/(m^2 K)] still air .. ventilated (replay.h_* bounds)
+      partition_scale: {lo: 0.1, hi: 16.0, scale: 1.0}           # [-] gamma x 0.1 .. 16 (gamma 0.06: 0.006 .. 0.98)
+      mu_delta: {lo: 0.0, hi: 0.4, scale: 0.05}                  # [-] paper 0.09
+      v_star_m_s: {lo: 0.05, hi: 5.0, scale: 0.5}                # [m/s] paper 0.5
+      beta: {lo: -0.2, hi: 0.5, scale: 0.05}                     # [-] paper 0.11
+      tob_lag_s: {lo: 0.0, hi: 0.3, scale: 0.03}                 # [s] up to 0.3 s bearing lag

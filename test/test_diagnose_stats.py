@@ -1,0 +1,76 @@
+"""Statistical core of the diagnosis on problems whose answer is known in closed form."""
+
+import numpy as np
+import pytest
+
+from clutch_analysis.diagnose import (fit_bounded, information_criteria, leave_one_group_out, ljung_box,
+                                      noise_sigma)
+
+
+def test_noise_sigma_recovers_white_noise_on_a_smooth_signal_with_kinks():
+    rng = np.random.default_rng(1)
+    t = np.arange(20000) * 0.01
+    smooth = 100 * np.minimum(t / 50.0, 1.0) + 5 * np.sin(0.3 * t)   # a kink at t = 50 s
+    x = smooth + rng.normal(0, 0.2, t.size)
+    # MAD estimator: relative standard error about 1.7/sqrt(n) ~ 1.2 %; 5 % tolerance
+    assert noise_sigma(x) == pytest.approx(0.2, rel=0.05)
+
+
+def _expo(X, t):
+    """y = a exp(-t / tau), batched over rows of X = [a, tau]."""
+    return X[:, :1] * np.exp(-t[None, :] / X[:, 1:2])
+
+
+def test_bounded_fit_uncertainty_covers_the_truth_at_the_nominal_rate():
+    t = np.linspace(0, 5, 200)
+    truth = np.array([2.0, 1.3])
+    sigma = 0.05
+    inside = 0
+    n_rep = 60
+    for seed in range(n_rep):
+        y = _expo(truth[None], t)[0] + np.random.default_rng(seed).normal(0, sigma, t.size)
+        fit = fit_bounded(lambda X: (_expo(X, t) - y[None]) / sigma, [1.0, 1.0], [0.1, 0.1], [10, 10], [1, 1])
+        inside += int(np.all(np.abs(fit.x - truth) < 2.0 * fit.std))
+    # two parameters each within 2 sigma: about 0.955^2 ~ 0.91 of the fits (binomial sd ~0.04)
+    assert 0.78 <= inside / n_rep <= 1.0
+
+
+def test_bounded_fit_stops_at_the_bound_when_the_truth_is_outside():
+    t = np.linspace(0, 5, 100)
+    y = _expo(np.array([[2.0, 1.3]]), t)[0]
+    fit = fit_bounded(lambda X: _expo(X, t) - y[None], [1.0, 0.5], [0.1, 0.1], [10, 1.0], [1, 1])
+    assert fit.x[1] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_one_gauss_newton_step_equals_exact_refit_for_a_linear_model():
+    rng = np.random.default_rng(3)
+    m = 120
+    A = np.column_stack([np.ones(m), np.linspace(0, 1, m), np.sin(np.linspace(0, 7, m))])
+    y = A @ np.array([1.0, -2.0, 0.5]) + rng.normal(0, 0.1, m)
+    groups = np.repeat(np.arange(6), m // 6)
+    resid = lambda X: X @ A.T - y[None]  # noqa: E731
+    lo, hi = np.full(3, -10.0), np.full(3, 10.0)
+    fit = fit_bounded(resid, np.zeros(3), lo, hi, np.ones(3))
+    r_ho, _ = leave_one_group_out(resid, fit, groups, lo, hi, np.ones(3), steps=1)
+    for g in range(6):
+        keep = groups != g
+        x_g = np.linalg.lstsq(A[keep], y[keep], rcond=None)[0]
+        np.testing.assert_allclose(r_ho[~keep], A[~keep] @ x_g - y[~keep], atol=1e-5)
+
+
+def test_ljung_box_accepts_white_noise_and_rejects_ar1():
+    rejections = sum(ljung_box(np.random.default_rng(s).normal(size=1000), 20)[1] < 0.05 for s in range(100))
+    # 5 % nominal size, binomial sd ~2.2 %
+    assert 0 <= rejections <= 12
+    e = np.random.default_rng(7).normal(size=1000)
+    ar = np.zeros_like(e)
+    for i in range(1, e.size):
+        ar[i] = 0.5 * ar[i - 1] + e[i]
+    assert ljung_box(ar, 20)[1] < 1e-6
+
+
+def test_information_criteria_match_the_gaussian_formulas():
+    # Burnham & Anderson (2002) eq. 2.13 and Schwarz (1978): m ln(RSS/m) + 2p, + p ln m
+    aic, bic = information_criteria(50.0, 100, 2)
+    assert aic == pytest.approx(100 * np.log(0.5) + 4, rel=1e-12)
+    assert bic == pytest.approx(100 * np.log(0.5) + 2 * np.log(100), rel=1e-12)
