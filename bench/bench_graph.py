@@ -80,6 +80,7 @@ def _writer_alone(bag, tmp):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="launch1 x1 and ~10 s of real time")
+    ap.add_argument("--lockstep-only", action="store_true", help="only part 1 (sim-time graph vs simulate)")
     args = ap.parse_args(argv)
     os.environ.setdefault("HOME", tempfile.gettempdir())
     os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.environ["HOME"], ".ros", "log"))
@@ -109,6 +110,9 @@ def main(argv=None) -> int:
               f"{float(pt.get('step_wall_p99_ms', 'nan')):.2f} ms; wait for TCU p50/p99: "
               f"{float(pt.get('wait_p50_ms', 'nan')):.2f} / {float(pt.get('wait_p99_ms', 'nan')):.2f} ms; "
               f"controller step p99 {float(tt.get('controller_step_p99_ms', 'nan')):.2f} ms")
+        if args.lockstep_only:
+            print(f"\nload average at end: {os.getloadavg()[0]:.2f}")
+            return 0
         # 3. bag overhead (from the lockstep run)
         msgs = sum(res["messages"].values())
         us_msg, n_msgs = _writer_alone(tmp / "lockstep", tmp)

@@ -75,10 +75,11 @@ class PlantNode(Node):
         self.pub_timing = self.create_publisher(M.DiagnosticArray, T.TIMING, qos)
         self.pub_params = self.create_publisher(M.String, T.PARAMETERS, M.latched_qos())
         self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command,
-                                                M.subscriber_qos(g.qos_depth))
+                                                M.subscriber_qos(g.qos_depth), raw=True)
         self._cmd = PlantCommand(0.0, 0.0, self.scenario.launch.gear)   # before any command: clutch open
         self._cmd_stamp = -1
         self.missed_deadlines = 0
+        self.late_commands = 0          # commands that arrived after their step was taken
         self._consecutive_misses = 0
         self.tcu_absent = False
         self.step_wall_s: list[float] = []
@@ -86,10 +87,12 @@ class PlantNode(Node):
         self.wait_s: list[float] = []
 
     # -- callbacks -------------------------------------------------------------------------
-    def on_command(self, msg) -> None:
-        stamp, y_cmd, te_cmd, gear, _, _ = M.command_from_msg(msg)
+    def on_command(self, data: bytes) -> None:
+        stamp, y_cmd, te_cmd, gear, _, _ = M.command_from_cdr(data)      # raw subscription
         if stamp < self._cmd_stamp:
             return  # an old command (e.g. from a restarted TCU's backlog)
+        if stamp < self.core.stamp_ns():
+            self.late_commands += 1     # came after the plant stepped without it (a missed deadline)
         self._cmd_stamp = stamp
         self._cmd = PlantCommand(y_cmd, te_cmd, gear)
         if self.tcu_absent:
@@ -97,6 +100,7 @@ class PlantNode(Node):
             self._consecutive_misses = 0
 
     # -- publishing ------------------------------------------------------------------------
+    # (the per-step messages go out as CDR bytes: clutch_tcu.ros.cdr, same content)
     def publish_parameters(self) -> None:
         doc = {"scenario": to_mapping(self.scenario), "plant": to_mapping(self.params),
                "graph": to_mapping(self.graph), "engagements": self.core.engagements,
@@ -107,22 +111,23 @@ class PlantNode(Node):
     def publish_measurement(self) -> None:
         core = self.core
         ns = core.stamp_ns()
-        self.pub_clock.publish(M.clock(ns))
-        self.pub_meas.publish(M.measurement_msg(core.measure(), ns))
+        self.pub_clock.publish(M.clock(ns, raw=True))
+        self.pub_meas.publish(M.measurement_msg(core.measure(), ns, raw=True))
 
     def publish_sample(self, s) -> None:
         ns = s.stamp_ns
-        self.pub_drive.publish(M.truth_driveline_msg(s.out, ns))
-        self.pub_state.publish(M.truth_clutch_state_msg(s, ns, self.missed_deadlines))
+        self.pub_drive.publish(M.truth_driveline_msg(s.out, ns, raw=True))
+        self.pub_state.publish(M.truth_clutch_state_msg(s, ns, self.missed_deadlines, raw=True))
         radial = (s.k + 1) % self.graph.radial_every_steps == 0 or self.core.done
-        for topic, msg in M.thermal_msgs(s.thermal, ns, "truth", radial):
+        for topic, msg in M.thermal_msgs(s.thermal, ns, "truth", radial, raw=True):
             self.pub_temp[topic].publish(msg)
 
     def publish_diagnostics(self, level="ok", message="running") -> None:
         core = self.core
         ns = core.stamp_ns()
         vals = {"step": core.k, "total_steps": core.total_steps, "engagement": core.engagement_of(min(core.k, core.total_steps - 1)),
-                "missed_deadlines": self.missed_deadlines, "tcu_absent": self.tcu_absent,
+                "missed_deadlines": self.missed_deadlines, "late_commands": self.late_commands,
+                "tcu_absent": self.tcu_absent,
                 "mode": "realtime" if self.graph.realtime else "lockstep"}
         self.pub_diag.publish(M.diagnostics_msg(ns, NODE_NAME, level, message, vals))
 
@@ -185,7 +190,7 @@ class PlantNode(Node):
         if not core.done:
             self.publish_measurement()
         else:
-            self.pub_clock.publish(M.clock(core.stamp_ns()))
+            self.pub_clock.publish(M.clock(core.stamp_ns(), raw=True))
         sample = core.complete()
         self.publish_sample(sample)
         self.step_wall_s.append(time.perf_counter() - t0)
@@ -210,7 +215,12 @@ class PlantNode(Node):
             else:
                 self._run_lockstep(poller)
             if self.core.done:
+                late = self.late_commands
                 self._finish()
+                poller.take_all()           # the last command may come after the last step
+                if self.late_commands != late:
+                    self.publish_diagnostics("ok", "finished")
+                    self._finish()
             return 0
         finally:
             poller.destroy()

@@ -68,10 +68,12 @@ class TcuNode(Node):
         self.pub_cmd = self.create_publisher(M.JointState, T.COMMANDS, qos)
         self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
         self.pub_timing = self.create_publisher(M.DiagnosticArray, T.TIMING, qos)
-        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos)
+        # raw subscriptions: the CDR bytes are decoded by clutch_tcu.ros.cdr (same values)
+        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos,
+                                                 raw=True)
         self.sub_est = [
             self.create_subscription(M.Temperature, T.temp_topic("observer", s, "mean"),
-                                     self._on_estimate(s), sub_qos)
+                                     self._on_estimate(s), sub_qos, raw=True)
             for s in T.SURFACES]
         # wall-clock (steady) ticks, served by spin_fast: the control period in real time,
         # a fraction of the lockstep timeout in lockstep
@@ -90,20 +92,24 @@ class TcuNode(Node):
         self.last_meas_wall = None
         self.periods_without_meas = 0
         self.finished = False
+        self.n_superseded = 0               # lockstep: measurement k+1 came before command k was computed
         self._last_status = None
         self.step_times: list[float] = []
         self.get_logger().info(f"TCU ready ({g.controller}): waiting for measurements")
 
     # -- inputs ----------------------------------------------------------------------------
-    def on_measurement(self, msg) -> None:
-        meas = M.measurement_from_msg(msg)
-        k = M.stamp_ns(msg.header.stamp) // self.dt_ns
+    def on_measurement(self, data: bytes) -> None:
+        ns, meas = M.measurement_from_cdr(data)
+        k = ns // self.dt_ns
         if k <= self.last_k:
             return
         if self.pending is not None and not self.graph.realtime:
             # the plant moved on without our command: it gave up waiting for us because the
-            # observer's estimate did not come - declare the observer lost now
+            # observer's estimate did not come - declare the observer lost now.  Command
+            # pending[0] is never sent (superseded): counted, so a test can account for
+            # every command missing from the bag (dropped + superseded)
             self._observer_lost(self.pending[0])
+            self.n_superseded += 1
         self.last_meas = meas
         self.last_meas_wall = time.monotonic()
         self.periods_without_meas = 0
@@ -114,10 +120,10 @@ class TcuNode(Node):
             self._try_compute()
 
     def _on_estimate(self, surface):
-        def cb(msg):
-            ns = M.stamp_ns(msg.header.stamp)
+        def cb(data: bytes):
+            ns, temp_k = M.temperature_from_cdr(data)
             d = self._est.setdefault(ns, {})
-            d[surface] = M.temperature_k(msg)
+            d[surface] = temp_k
             if len(d) == len(T.SURFACES):
                 k = ns // self.dt_ns
                 if k >= self.latest_est_k:
@@ -180,7 +186,7 @@ class TcuNode(Node):
         first = not self.core.safe
         cmd = self.core.safe_command(self.last_meas, self.last_meas.gear if self.last_meas else 0)
         self.pub_cmd.publish(M.command_msg(cmd, math.nan, k * self.dt_ns,
-                                           mode_code=self.mode_codes.get("safe", -1)))
+                                           mode_code=self.mode_codes.get("safe", -1), raw=True))
         if first:
             self.get_logger().error(f"measurements stale for {age}: safe state")
         st = self.core.status(periods)
@@ -200,7 +206,7 @@ class TcuNode(Node):
         refs = getattr(self.controller, "last_reference", (math.nan, math.nan))
         if not self.core.drop_this_command():
             self.pub_cmd.publish(M.command_msg(cmd, slip, k * self.dt_ns, refs=tuple(refs),
-                                               mode_code=self.mode_codes.get(cmd.mode, -1)))
+                                               mode_code=self.mode_codes.get(cmd.mode, -1), raw=True))
         if k >= self.total_steps - 1:
             self.finished = True
         st = self.core.status()
@@ -209,7 +215,7 @@ class TcuNode(Node):
             self._last_status = (st.level, st.message)
             vals = {"step": k, "mode": cmd.mode, "controller": self.graph.controller,
                     "observer_fallback": self.core.fallback, "fallback_steps": self.core.n_fallback_steps,
-                    "commands_dropped": self.core.n_dropped}
+                    "commands_dropped": self.core.n_dropped, "commands_superseded": self.n_superseded}
             self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, NODE_NAME, st.level, st.message, vals))
             w = sorted(self.step_times[-1000:])
             self.pub_timing.publish(M.diagnostics_msg(k * self.dt_ns, NODE_NAME, "ok", "timing", {

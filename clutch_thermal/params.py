@@ -174,28 +174,12 @@ class FacingRadii:
 def facing_radii_from_plant(plant_params=None) -> FacingRadii:
     """Facing radii taken from the plant parameters (config/plant.yaml), the one definition.
 
-    ``plant_params`` is a loaded ``clutch_plant.params.PlantParams`` (or anything with
-    ``clutch.r_inner_m``/``clutch.r_outer_m``); ``None`` loads the default file.
+    ``plant_params`` is a loaded ``clutch_plant.params.PlantParams``; ``None`` loads the
+    default file.
     """
     if plant_params is None:
-        try:
-            from clutch_plant import params as plant_mod  # noqa: WPS433 (optional until #2 lands)
-        except ModuleNotFoundError as exc:
-            raise ConfigError(f"clutch_plant.params: not available ({exc.name}); pass facing radii explicitly") from None
-        plant_params = plant_mod.load_plant_params()
-    return _radii_of(plant_params)
-
-
-def _radii_of(pp) -> FacingRadii:
-    for holder in ("clutch", "facing", None):
-        obj = pp if holder is None else getattr(pp, holder, None)
-        if obj is None:
-            continue
-        for ri_name, re_name in (("r_inner_m", "r_outer_m"), ("inner_radius_m", "outer_radius_m"), ("ri_m", "re_m"),
-                                 ("facing_inner_radius_m", "facing_outer_radius_m")):
-            if hasattr(obj, ri_name) and hasattr(obj, re_name):
-                ri, re = float(getattr(obj, ri_name)), float(getattr(obj, re_name))
-                if not 0.0 < ri < re:
-                    raise ConfigError(f"plant params: facing radii {ri:g} m, {re:g} m: need 0 < Ri < Re")
-                return FacingRadii(ri, re)
-    raise ConfigError("plant params: no facing inner/outer radius found")
+        from clutch_plant.params import load_plant_params
+        plant_params = load_plant_params()
+    clutch = plant_params.clutch
+    # the plant's loader has already checked 0 < r_inner_m < r_outer_m
+    return FacingRadii(float(clutch.r_inner_m), float(clutch.r_outer_m))

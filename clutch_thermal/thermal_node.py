@@ -6,11 +6,15 @@ per contact pair ``|T_est omega_sl| / (n_pairs A)``, eq. (4) and section 4) ->
 ``observer/<surface>_temp_<radius>`` (``sensor_msgs/Temperature``) stamped ``k+1``.
 It never subscribes to a truth topic.
 
-The first measurement it sees (``measurements`` stamp ``k0``) makes it publish its
-current state stamped ``k0``: at start that is the initial estimate the TCU needs for
-step 0; after a restart mid-manoeuvre it is how the observer rejoins (from the initial
-temperature: the history is lost with the process).  Lost commands are bridged with the
-last torque and slip held (:class:`ObserverCore`).
+Joining: at the start of a run the measurement stamped 0 makes it publish its initial
+state stamped 0 (the estimate the TCU needs for step 0; the plant steps only once every
+node is matched).  After a restart mid-manoeuvre it rejoins on the first *command* ``k``
+it receives (from the initial temperature: the history is lost with the process) and
+publishes ``k+1`` on: a reliable writer that delivered command ``k`` to this reader
+delivers every later one, so the estimates run without a gap from the rejoin on.  (Joining
+on a measurement mid-run would race the discovery of the TCU's ``commands`` writer: a
+command lost before that match would leave a hole right after the rejoin.)  Lost commands
+are bridged with the last torque and slip held (:class:`ObserverCore`).
 """
 
 from __future__ import annotations
@@ -53,8 +57,10 @@ class ThermalNode(Node):
         sub_qos = M.subscriber_qos(g.qos_depth)
         self.pub_temp = {t: self.create_publisher(M.Temperature, t, qos) for t in T.temp_topics("observer")}
         self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
-        self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command, sub_qos)
-        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos)
+        # raw subscriptions: the CDR bytes are decoded by clutch_tcu.ros.cdr (same values)
+        self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command, sub_qos, raw=True)
+        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos,
+                                                 raw=True)
         self.joined = False
         self._matched = False
         self.get_logger().info("observer ready: waiting for measurements")
@@ -63,14 +69,16 @@ class ThermalNode(Node):
         """Say once when the estimates have readers (TCU + recorder): a restart has rejoined."""
         if not self._matched:
             n = self.pub_temp[T.temp_topic("observer", "interface", "mean")].get_subscription_count()
-            if n >= 2:
+            if n >= 2 and self.sub_cmd.get_publisher_count() >= 1:
                 self._matched = True
-                self.get_logger().info(f"observer matched: estimates have {n} subscribers")
+                self.get_logger().info(f"observer matched: estimates have {n} subscribers, "
+                                       f"commands {self.sub_cmd.get_publisher_count()} publisher(s)")
 
     def publish_estimate(self, k: int, radial: bool) -> None:
-        # mean radius last: the TCU waits for interface+cushion mean of stamp k
-        for topic, msg in sorted(M.thermal_msgs(self.core.state, k * self.dt_ns, "observer", radial),
-                                 key=lambda tm: tm[0].endswith("_mean")):
+        # mean radius first: the TCU waits for interface+cushion mean of stamp k (CDR bytes:
+        # clutch_tcu.ros.cdr, same content as the message objects)
+        for topic, msg in sorted(M.thermal_msgs(self.core.state, k * self.dt_ns, "observer", radial, raw=True),
+                                 key=lambda tm: not tm[0].endswith("_mean")):
             self.pub_temp[topic].publish(msg)
 
     def _join(self, k0: int) -> None:
@@ -81,15 +89,17 @@ class ThermalNode(Node):
                                                 "observer joined" if k0 == 0 else f"observer rejoined at step {k0}",
                                                 {"step": k0}))
 
-    def on_measurement(self, msg) -> None:
+    def on_measurement(self, data: bytes) -> None:
         if self.joined:
             return
-        k0 = M.stamp_ns(msg.header.stamp) // self.dt_ns
+        k0 = M.cdr.parse_joint_state(data)[0] // self.dt_ns
+        if k0 > 0:
+            return          # a restart mid-run joins on its first command (module docstring)
         self._join(k0)
         self.publish_estimate(k0, radial=True)      # the estimate command k0 is waiting for
 
-    def on_command(self, msg) -> None:
-        stamp, _, _, _, torque_est, slip = M.command_from_msg(msg)
+    def on_command(self, data: bytes) -> None:
+        stamp, _, _, _, torque_est, slip = M.command_from_cdr(data)
         k = stamp // self.dt_ns
         if not self.joined:
             self._join(k)

@@ -75,8 +75,13 @@ def test_real_time_mode_counts_missed_control_deadlines_and_jitter(plant_killed)
     assert np.all(np.isfinite(md)) and np.all(np.diff(md) >= 0)
     t = [d for d in data.timing if d[1] == "plant_node"]
     assert t, "no plant timing reports"
-    vals = t[-1][4]
-    assert float(vals["period_jitter_p99_ms"]) >= 0.0 and float(vals["lateness_p99_ms"]) >= 0.0 and int(vals["missed_deadlines"]) == int(md[-1])
+    stamp, vals = t[-1][0], t[-1][4]
+    # the timing report goes out with the truth sample of the same stamp: the two counts
+    # agree there (the plant may miss more deadlines after its last report, before the kill)
+    steps = np.round(data.series["t_s"] * 1e9 / data.control_period_ns).astype(int)
+    (i,) = np.nonzero(steps == stamp // data.control_period_ns)[0]
+    assert float(vals["period_jitter_p99_ms"]) >= 0.0 and float(vals["lateness_p99_ms"]) >= 0.0
+    assert int(vals["missed_deadlines"]) == int(md[i])
 
 
 @pytest.fixture(scope="module")
@@ -135,6 +140,11 @@ def test_restarted_observer_rejoins_mid_manoeuvre(observer_restarted):
 
 
 def test_ten_percent_of_commands_dropped_the_launch_completes_without_stalling():
+    """Every command missing from the bag is accounted for: dropped by the (seeded) fault
+    injection, or never computed because the plant had already moved on (superseded); every
+    step the plant held the last command is one of those or a command that came late.  The
+    accounting is exact, so it holds however slow the machine is (no wall-time bound), and a
+    command lost by the graph itself would break it."""
     from clutch_analysis.bag import read_bag
     from clutch_analysis.metrics import engagement_metrics
 
@@ -144,14 +154,14 @@ def test_ten_percent_of_commands_dropped_the_launch_completes_without_stalling()
     assert res["completed"], G.log_tail(res)
     data = read_bag(bag)
     n = 845
-    got = int(np.sum(data.series["command_received"]))
     assert data.series["t_s"].size == n
-    assert 0.85 * n < got < 0.95 * n                  # ~10 % dropped (seeded)
-    dropped = int(_diag(data, "tcu_node")[-1][4]["commands_dropped"])
-    missing = n - got
-    # every dropped command is missing; on a loaded machine a few more come after the
-    # plant's 0.1 s lockstep timeout (late, not lost): at most 2 % of the steps
-    assert dropped <= missing <= dropped + 0.02 * n
+    got = int(np.sum(data.series["command_received"]))
+    tcu = _diag(data, "tcu_node")[-1][4]
+    plant = [d for d in _diag(data, "plant_node") if "late_commands" in d[4]][-1][4]
+    dropped, superseded, late = (int(tcu["commands_dropped"]), int(tcu["commands_superseded"]),
+                                 int(plant["late_commands"]))
+    assert 0.07 * n < dropped < 0.13 * n              # ~10 % dropped (seeded, binomial n=845)
+    assert n - got == dropped + superseded            # nothing else missing from the bag
     md = int(data.series["missed_deadlines"][-1])
-    assert dropped <= md <= dropped + 0.02 * n       # the plant held the last command each time
+    assert md == dropped + superseded + late          # the plant held the last command each time
     assert np.isfinite(engagement_metrics(data.series)[0]["slip_time_s"])

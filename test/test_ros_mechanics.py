@@ -71,6 +71,88 @@ def test_temperatures_are_celsius_on_the_wire_and_kelvin_in_the_dataclasses():
         "truth/interface_temp_mean", "truth/cushion_temp_mean"}
 
 
+def _fields_equal(a, b) -> bool:
+    """Message objects equal field by field, NaN equal to NaN (rosidl __eq__ is not)."""
+    import math
+
+    def tree(m):
+        if hasattr(m, "get_fields_and_field_types"):
+            return {f: tree(getattr(m, f)) for f in m.get_fields_and_field_types()}
+        if isinstance(m, (str, bytes, int, float)):
+            return m
+        return [tree(v) for v in m]          # sequences (list, array.array)
+    da, db = tree(a), tree(b)
+
+    def same(x, y):
+        if isinstance(x, dict):
+            return isinstance(y, dict) and x.keys() == y.keys() and all(same(x[k], y[k]) for k in x)
+        if isinstance(x, (list, tuple)):
+            return len(x) == len(y) and all(same(u, v) for u, v in zip(x, y))
+        if isinstance(x, float) and math.isnan(x):
+            return isinstance(y, float) and math.isnan(y)
+        return x == y and type(x) is type(y)
+    return same(da, db)
+
+
+def test_direct_cdr_encoding_and_decoding_agree_with_rclpy():
+    """The per-step messages published as CDR bytes (clutch_tcu.ros.cdr) decode to exactly
+    the message objects the builders make, and have rmw_fastrtps' length (only the padding
+    may differ: rmw leaves it uninitialised, cdr writes zeros); the raw-subscription decoders
+    give the same values as the message-object readers."""
+    import dataclasses
+    import math
+    import random
+
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from clutch_tcu.interface import PlantOutput, TcuCommand
+    from clutch_tcu.ros import msgs as M
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState, Temperature
+
+    rng = random.Random(5)
+
+    def val():
+        return rng.choice([math.nan, rng.uniform(-1e4, 1e4), 0.0, -0.0, 1e-300])
+
+    cases = []
+    for i in range(50):
+        ns = rng.randrange(0, 10**12)
+        meas = TcuMeasurement(ns * 1e-9, val(), val(), val(), val(), rng.randrange(0, 6))
+        cases.append((JointState, lambda raw, m=meas, ns=ns: M.measurement_msg(m, ns, raw=raw)))
+        cmd = TcuCommand(val(), val(), rng.randrange(0, 6), val(), "launch")
+        cases.append((JointState, lambda raw, c=cmd, ns=ns: M.command_msg(c, 12.25, ns, refs=(1.5, math.nan),
+                                                                           mode_code=3, raw=raw)))
+        out = PlantOutput(*[val() for _ in PlantOutput.__dataclass_fields__])
+        cases.append((JointState, lambda raw, o=out, ns=ns: M.truth_driveline_msg(o, ns, raw=raw)))
+        cases.append((Clock, lambda raw, ns=ns: M.clock(ns, raw=raw)))
+        state = ThermalState(*[rng.uniform(250.0, 700.0) for _ in range(6)])
+        for j in range(6):
+            cases.append((Temperature, lambda raw, s=state, ns=ns, j=j:
+                          M.thermal_msgs(s, ns, "truth", radial=True, raw=raw)[j][1]))
+    for typ, make in cases:
+        obj, raw = make(False), make(True)
+        assert isinstance(raw, bytes)
+        assert len(raw) == len(serialize_message(obj))
+        assert _fields_equal(deserialize_message(raw, typ), obj)
+        if typ is JointState and obj.name[0] == "engine" and len(obj.name) == 4:
+            ns = M.stamp_ns(obj.header.stamp)
+            got_ns, got = M.measurement_from_cdr(raw)
+            ref = dataclasses.astuple(M.measurement_from_msg(obj))
+            assert got_ns == ns and all(a == b or (a != a and b != b)
+                                        for a, b in zip(dataclasses.astuple(got), ref, strict=True))
+        elif typ is JointState and obj.name[0] == "actuator":
+            got, ref = M.command_from_cdr(raw), M.command_from_msg(obj)
+            assert _fields_equal(obj, obj) and len(got) == len(ref)
+            assert all(a == b or (a != a and b != b) for a, b in zip(got, ref))
+        elif typ is Temperature:
+            assert M.temperature_from_cdr(raw) == (M.stamp_ns(obj.header.stamp), M.temperature_k(obj))
+    # and the check can fail: one flipped value byte is seen
+    raw = bytearray(M.clock(10**9 + 7, raw=True))
+    raw[-1] ^= 1
+    assert not _fields_equal(deserialize_message(bytes(raw), Clock), M.clock(10**9 + 7))
+
+
 def test_raw_stamp_is_read_from_the_serialized_header():
     from rclpy.serialization import serialize_message
 

@@ -1,6 +1,8 @@
 """Message <-> dataclass conversion and the QoS profiles of the graph (rclpy side).
 
-The layout of each message is documented in :mod:`clutch_tcu.ros.topics`.  Times are
+The layout of each message is documented in :mod:`clutch_tcu.ros.topics`.  The per-step
+builders take ``raw=True`` to return the serialized (CDR) bytes directly
+(:mod:`clutch_tcu.ros.cdr`: same message, ~20x cheaper to publish than the object).  Times are
 integer nanoseconds (``stamp_ns``); the control step ``k`` is stamped ``k * dt_ns``, so
 stamps are exact and two runs give identical bytes.  ``sensor_msgs/Temperature`` holds
 degrees Celsius by its definition: ``temp_c = temp_k - 273.15`` at this boundary only.
@@ -19,7 +21,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Temperature
 
 from clutch_tcu.interface import PlantOutput, TcuCommand, TcuMeasurement, ThermalState
-from clutch_tcu.ros import topics
+from clutch_tcu.ros import cdr, topics
 
 NAN = math.nan
 KELVIN_OFFSET = topics.KELVIN_OFFSET
@@ -62,13 +64,23 @@ def stamp_ns(t: Time) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
-def clock(stamp_ns_: int) -> Clock:
+def clock(stamp_ns_: int, raw: bool = False):
+    if raw:
+        return cdr.clock(stamp_ns_)
     return Clock(clock=stamp(stamp_ns_))
 
 
 # -- joint-state helpers --------------------------------------------------------------------
 
-def _joint_state(stamp_ns_: int, rows, position, velocity, effort) -> JointState:
+_TABLES: dict = {}
+
+
+def _joint_state(stamp_ns_: int, rows, position, velocity, effort, raw: bool = False):
+    if raw:
+        table = _TABLES.get(rows)
+        if table is None:
+            table = _TABLES[rows] = cdr.StringTable(rows)
+        return cdr.joint_state(table, stamp_ns_, position, velocity, effort)
     m = JointState()
     m.header.stamp = stamp(stamp_ns_)
     m.name = list(rows)
@@ -88,9 +100,9 @@ def _rows(msg: JointState, expected) -> dict[str, int]:
 
 # -- measurements ---------------------------------------------------------------------------
 
-def measurement_msg(meas: TcuMeasurement, stamp_ns_: int) -> JointState:
+def measurement_msg(meas: TcuMeasurement, stamp_ns_: int, raw: bool = False):
     return _joint_state(
-        stamp_ns_, topics.MEASUREMENT_ROWS,
+        stamp_ns_, topics.MEASUREMENT_ROWS, raw=raw,
         position=[NAN, NAN, meas.actuator_pos_m, meas.gear],
         velocity=[meas.omega_engine_rad_s, meas.omega_clutch_rad_s, NAN, NAN],
         effort=[meas.engine_torque_nm, NAN, NAN, NAN])
@@ -107,33 +119,51 @@ def measurement_from_msg(msg: JointState) -> TcuMeasurement:
         gear=int(round(msg.position[i["gearbox"]])))
 
 
+def measurement_from_cdr(data: bytes) -> tuple[int, TcuMeasurement]:
+    """Raw subscription: CDR bytes -> (stamp_ns, measurement), the same values as
+    :func:`measurement_from_msg` of the decoded message."""
+    ns, names, pos, vel, eff = cdr.parse_joint_state(data)
+    i = _name_index(names, topics.MEASUREMENT_ROWS)
+    return ns, TcuMeasurement(t_s=ns * 1e-9, omega_engine_rad_s=vel[i["engine"]],
+                              omega_clutch_rad_s=vel[i["clutch_disc"]], actuator_pos_m=pos[i["actuator"]],
+                              engine_torque_nm=eff[i["engine"]], gear=int(round(pos[i["gearbox"]])))
+
+
+def _name_index(names, expected) -> dict[str, int]:
+    idx = {n: i for i, n in enumerate(names)}
+    for r in expected:
+        if r not in idx:
+            raise ValueError(f"JointState lacks row {r!r}")
+    return idx
+
+
 # -- truth ----------------------------------------------------------------------------------
 
-def truth_driveline_msg(out: PlantOutput, stamp_ns_: int) -> JointState:
+def truth_driveline_msg(out: PlantOutput, stamp_ns_: int, raw: bool = False):
     return _joint_state(
-        stamp_ns_, topics.TRUTH_ROWS,
+        stamp_ns_, topics.TRUTH_ROWS, raw=raw,
         position=[NAN, NAN, NAN, out.actuator_pos_m, NAN, out.gear],
         velocity=[out.omega_engine_rad_s, out.omega_clutch_rad_s, out.slip_rad_s, NAN,
                   out.vehicle_speed_m_s, NAN],
         effort=[out.engine_torque_nm, NAN, out.clutch_torque_nm, NAN, NAN, NAN])
 
 
-def truth_clutch_state_msg(sample, stamp_ns_: int, missed_deadlines: int) -> JointState:
+def truth_clutch_state_msg(sample, stamp_ns_: int, missed_deadlines: int, raw: bool = False):
     """``sample``: :class:`clutch_tcu.ros.cores.PlantSample` (period means, counters)."""
     out = sample.out
     vals = [out.clutch_capacity_nm, sample.heat_power_w, sample.heat_flux_w_m2,
             1.0 if out.locked else 0.0, out.vehicle_accel_m_s2, sample.engagement,
             sample.clutch_energy_j, sample.engine_work_j, missed_deadlines]
     n = len(vals)
-    return _joint_state(stamp_ns_, topics.CLUTCH_STATE_ROWS, vals, [NAN] * n, [NAN] * n)
+    return _joint_state(stamp_ns_, topics.CLUTCH_STATE_ROWS, vals, [NAN] * n, [NAN] * n, raw=raw)
 
 
 # -- commands -------------------------------------------------------------------------------
 
 def command_msg(cmd: TcuCommand, slip_meas_rad_s: float, stamp_ns_: int,
-                refs: tuple[float, float] = (NAN, NAN), mode_code: int = -1) -> JointState:
+                refs: tuple[float, float] = (NAN, NAN), mode_code: int = -1, raw: bool = False):
     return _joint_state(
-        stamp_ns_, topics.COMMAND_ROWS,
+        stamp_ns_, topics.COMMAND_ROWS, raw=raw,
         position=[cmd.actuator_pos_cmd_m, NAN, cmd.gear_cmd, NAN, NAN, NAN, mode_code],
         velocity=[NAN, NAN, NAN, slip_meas_rad_s, refs[0], refs[1], NAN],
         effort=[NAN, cmd.engine_torque_cmd_nm, NAN, cmd.clutch_torque_est_nm, NAN, NAN, NAN])
@@ -144,6 +174,20 @@ def command_from_msg(msg: JointState) -> tuple[int, float, float, int, float, fl
     i = _rows(msg, topics.COMMAND_ROWS)
     return (stamp_ns(msg.header.stamp), msg.position[i["actuator"]], msg.effort[i["engine"]],
             int(round(msg.position[i["gearbox"]])), msg.effort[i["clutch"]], msg.velocity[i["clutch"]])
+
+
+def command_from_cdr(data: bytes) -> tuple[int, float, float, int, float, float]:
+    """Raw subscription: CDR bytes -> the tuple of :func:`command_from_msg`."""
+    ns, names, pos, vel, eff = cdr.parse_joint_state(data)
+    i = _name_index(names, topics.COMMAND_ROWS)
+    return (ns, pos[i["actuator"]], eff[i["engine"]], int(round(pos[i["gearbox"]])), eff[i["clutch"]],
+            vel[i["clutch"]])
+
+
+def temperature_from_cdr(data: bytes) -> tuple[int, float]:
+    """Raw subscription: CDR bytes -> (stamp_ns, temperature [K]) (as :func:`temperature_k`)."""
+    ns, temp_c = cdr.parse_temperature(data)
+    return ns, float(temp_c) + KELVIN_OFFSET
 
 
 # -- temperatures ---------------------------------------------------------------------------
@@ -161,16 +205,20 @@ def temperature_k(msg: Temperature) -> float:
     return float(msg.temperature) + KELVIN_OFFSET
 
 
-def thermal_msgs(state: ThermalState, stamp_ns_: int, side: str, radial: bool):
-    """-> list of (topic, Temperature) for ``state``; mean radius always, inner/outer if ``radial``."""
+def thermal_msgs(state: ThermalState, stamp_ns_: int, side: str, radial: bool, raw: bool = False):
+    """-> list of (topic, Temperature) for ``state``; mean radius always, inner/outer if ``radial``.
+
+    ``raw``: the messages as CDR bytes (:mod:`clutch_tcu.ros.cdr`)."""
     out = []
     for s in topics.SURFACES:
         for r in topics.RADII:
             if r != "mean" and not radial:
                 continue
             value = getattr(state, topics.THERMAL_FIELDS[(s, r)])
-            out.append((topics.temp_topic(side, s, r),
-                        temperature_msg(value, stamp_ns_, f"clutch_{s}_{r}")))
+            frame = f"clutch_{s}_{r}"
+            msg = (cdr.temperature(float(value) - KELVIN_OFFSET, stamp_ns_, frame) if raw
+                   else temperature_msg(value, stamp_ns_, frame))
+            out.append((topics.temp_topic(side, s, r), msg))
     return out
 
 

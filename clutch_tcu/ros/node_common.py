@@ -80,7 +80,16 @@ def node_main(node_name: str, make_node: Callable[[], object], prevalidate_block
     rc = 0
     try:
         node = make_node()
-        rc = int(node.run() or 0)
+        prof_dir = os.environ.get("CLUTCH_NODE_PROFILE")   # profiling aid: cProfile of run()
+        if prof_dir:
+            import cProfile
+            prof = cProfile.Profile()
+            try:
+                rc = int(prof.runcall(node.run) or 0)
+            finally:
+                prof.dump_stats(os.path.join(prof_dir, f"{node_name}.prof"))
+        else:
+            rc = int(node.run() or 0)
     except ConfigError as exc:
         print(f"{node_name}: error: {exc}", file=sys.stderr, flush=True)
         rc = 2
