@@ -4,7 +4,7 @@
 # The facing radii are NOT here: they are the plant's (config/plant.yaml, one definition).
 thermal_node:
   ros__parameters:
-    dt_s: 0.01               # [s] = 10 ms control period (docs/architecture.md "Rates"); BDF2 converged, docs/thermal.md
+    dt_s: 0.01               # [s] = 10 ms control period (docs/architecture.md "Rates"); CN converged at 10-40 ms, docs/thermal.md
     restart_jump_w_m2: 50000.0  # [W/m^2] ~10 % of a launch peak flux per pair (docs/thermal.md): a larger jump restarts CN
     initial_temp_k: 298.0    # [K] start at the bulk air temperature, section 4
     ambient_temp_k: 298.0    # [K] bulk temperature of the convection, section 4
