@@ -12,7 +12,7 @@ plant_node:
       wait_for_subscribers: 2       # [-] TCU + observer; `clutch run` adds its recorder (3)
       start_timeout_s: 60.0         # [s] node start-up (python + imports + FE factorisation) is 2-10 s on a loaded 2-core box
       start_settle_s: 0.5           # [s] DDS endpoint matching after the graph is discovered (measured < 0.1 s here)
-      lockstep_timeout_s: 0.5       # [s] a lockstep step takes ~1 ms; 0.5 s only expires on a lost message or a dead TCU
+      lockstep_timeout_s: 2.0       # [s] a lockstep step takes ~1 ms; 2 s only expires on a lost message or a dead TCU (a loaded CI box can stall a process for tenths of a second)
       absent_after_misses: 5        # [-] 5 lost commands in a row = TCU gone: stop waiting (hold) until it is back
       radial_every_steps: 10        # [steps] inner/outer radii at 10 Hz (Fig. 16 curves; mean radius every step); halves the messages per step
       diagnostics_every_steps: 10   # [steps] 10 Hz diagnostics (REP 107-style status rate)
@@ -23,7 +23,7 @@ tcu_node:
       realtime: false               # [-] as plant_node
       controller: mmpc              # [-] issue #5: the TCU runs the mMPC (issue #4); `clutch run --controller`
       qos_depth: 1000               # [messages] as plant_node
-      lockstep_timeout_s: 0.2       # [s] wait this long for the observer before falling back; < plant_node's 0.5 s, so the plant still gets the command
+      lockstep_timeout_s: 1.0       # [s] wait this long for the observer before falling back; < plant_node's 2 s, so the plant still gets the command
       stale_measurement_periods: 3  # [periods] issue #5: stale data detected within 5 control periods (3 + one timer tick)
       observer_stale_periods: 3     # [periods] an estimate older than 30 ms is not used (ROM step 10 ms, thermal.yaml)
       lockstep_watchdog_s: 2.0      # [s] sim time stops with the plant: wall-clock watchdog, > any start-up hiccup

@@ -4,7 +4,7 @@ The bag is a rosbag2 directory (``metadata.yaml`` version 9, one MCAP file with 
 chunks) written by :class:`rosbags.rosbag2.Writer` from the serialized bytes as they came
 off the wire (no deserialize/serialize round trip).  The log time of a message is its
 ``header.stamp`` (``/clock``: its ``clock``), i.e. simulated time in integer ns, so two
-lockstep runs give identical bags; unstamped messages get the latest stamp seen.
+lockstep runs give identical bags; unstamped messages (the latched graph/parameters) are logged at 0.
 
 ``rosbags`` writes ``metadata.yaml`` and the MCAP summary at :meth:`BagRecorder.close`;
 ``clutch run`` closes the bag on SIGINT/SIGTERM too, so a stopped run leaves a bag that
@@ -84,7 +84,11 @@ class BagRecorder:
                 ts = raw_stamp_ns(data)
                 self.latest_ns = max(self.latest_ns, ts)
             else:
-                ts = self.latest_ns
+                # unstamped = the latched run-level message (graph/parameters): valid from the
+                # start of the run, logged at 0.  (Not "the latest stamp seen": when a latched
+                # sample arrives relative to the stamped stream depends on discovery timing,
+                # which made two sim-time bags differ.)  Both readers order by log time.
+                ts = 0
             self.writer.write(conn, ts, data)
             self.counts[topic] += 1
             self.last_stamp_ns[topic] = ts
