@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clutch_plant.config import param
-from clutch_plant.plant import road_load_force_n
+from clutch_plant.plant import road_load_force_n, slip_step_geared
 
 __all__ = [
     "Bound", "CandidateBounds", "ParamSpec", "Candidate", "CANDIDATES", "candidate_names",
@@ -813,20 +813,7 @@ def _slip_step(te, tr, i, dt, je, j1, j2, k, c, we0, wc0, ww0, theta, cap, slope
     t0 = sgn * cap
     kf = slope
     if i > 0.0:
-        c1 = k * h + c
-        x0 = wc0 / i - ww0
-        a11 = 1.0 + kf * h * (1.0 / je + 1.0 / j1)
-        a12 = -kf * h / (i * j1)
-        b1 = t0 + kf * h * te / je
-        a21 = -c1 * h / (i * j1)
-        a22 = 1.0 + c1 * h * (1.0 / (i * i * j1) + 1.0 / j2)
-        b2 = k * theta + c1 * (x0 + h * tr / j2)
-        det = a11 * a22 - a12 * a21
-        tf = (b1 * a22 - a12 * b2) / det
-        ts = (a11 * b2 - a21 * b1) / det
-        wc1 = wc0 + dt / j1 * (tf - ts / i)
-        ww1 = ww0 + dt / j2 * (ts - tr)
-        xm = 0.5 * (wc1 + wc0) / i - 0.5 * (ww1 + ww0)
+        tf, wc1, ww1, xm = slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf)
         theta1 = theta + dt * xm
     else:
         tf = (t0 + kf * h * te / je) / (1.0 + kf * h * (1.0 / je + 1.0 / j1))

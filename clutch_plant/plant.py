@@ -94,6 +94,33 @@ def road_load_slope_n_s_m(v_m_s, vehicle, grade_rad: float = 0.0):
     return vehicle.rolling_coeff * mg * math.cos(grade_rad) * (1.0 - th * th) / eps + 2.0 * kd * av
 
 
+def slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf):
+    """One implicit-midpoint step of the slipping driveline in gear (floats or numpy arrays).
+
+    Engine inertia ``je``, disc + gearbox input ``j1``, vehicle side ``j2`` (at the wheels),
+    drive shaft stiffness ``k`` and damping ``c``, total ratio ``i``; the friction torque is
+    implicit through its slope: T_fc = t0 + kf * (slip_mid - slip_0), the midpoint
+    linearisation of eq. (3) in the slip speed.  Returns (T_fc, omega_c1, omega_w1,
+    shaft twist rate at the midpoint).  Shared by ``Plant`` and the diagnosis' batched replay.
+    """
+    h = 0.5 * dt
+    c1 = k * h + c
+    x0 = wc0 / i - ww0
+    a11 = 1.0 + kf * h * (1.0 / je + 1.0 / j1)
+    a12 = -kf * h / (i * j1)
+    b1 = t0 + kf * h * te / je
+    a21 = -c1 * h / (i * j1)
+    a22 = 1.0 + c1 * h * (1.0 / (i * i * j1) + 1.0 / j2)
+    b2 = k * theta + c1 * (x0 + h * tr / j2)
+    det = a11 * a22 - a12 * a21
+    tf = (b1 * a22 - a12 * b2) / det
+    ts = (a11 * b2 - a21 * b1) / det
+    wc1 = wc0 + dt / j1 * (tf - ts / i)
+    ww1 = ww0 + dt / j2 * (ts - tr)
+    xm = 0.5 * (wc1 + wc0) / i - 0.5 * (ww1 + ww0)
+    return tf, wc1, ww1, xm
+
+
 def _interp(xs, ys, x):
     if x <= xs[0]:
         return ys[0]
@@ -381,20 +408,8 @@ class Plant:
         t0 = sgn * cap
         kf = slope
         if i > 0.0:
-            k, c1 = self.k, self.k * h + self.c
-            x0 = wc0 / i - ww0
-            a11 = 1.0 + kf * h * (1.0 / je + 1.0 / j1)
-            a12 = -kf * h / (i * j1)
-            b1 = t0 + kf * h * te / je
-            a21 = -c1 * h / (i * j1)
-            a22 = 1.0 + c1 * h * (1.0 / (i * i * j1) + 1.0 / j2)
-            b2 = k * self.theta + c1 * (x0 + h * tr / j2)
-            det = a11 * a22 - a12 * a21
-            tf = (b1 * a22 - a12 * b2) / det
-            ts = (a11 * b2 - a21 * b1) / det
-            wc1 = wc0 + dt / j1 * (tf - ts / i)
-            ww1 = ww0 + dt / j2 * (ts - tr)
-            xm = 0.5 * (wc1 + wc0) / i - 0.5 * (ww1 + ww0)
+            tf, wc1, ww1, xm = slip_step_geared(te, tr, i, dt, je, j1, j2, self.k, self.c,
+                                                wc0, ww0, self.theta, t0, kf)
             self.theta += dt * xm
             self.damping_loss_j += self.c * xm * xm * dt
         else:
