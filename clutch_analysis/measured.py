@@ -45,7 +45,7 @@ from typing import Iterable
 
 import numpy as np
 
-from clutch_plant.config import ConfigError, config_dir, load_section, param
+from clutch_plant.config import ConfigError, config_dir, load_section, param, read_text
 
 __all__ = [
     "REQUIRED", "OPTIONAL", "UNIT_HINTS", "MeasuredLimits", "ChannelLimits", "MeasuredData",
@@ -222,13 +222,7 @@ def read_csv(path: str | Path, limits: MeasuredLimits | None = None) -> Measured
     """Read and validate a measured-data CSV file."""
     path = Path(path)
     src = str(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"{src}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{src}: cannot read ({getattr(exc, 'strerror', None) or exc.__class__.__name__})") \
-            from None
+    text = read_text(path)
     lines = text.splitlines()
     comments = [ln for ln in lines if ln.startswith("#")]
     body = [ln for ln in lines if ln.strip() and not ln.startswith("#")]

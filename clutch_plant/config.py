@@ -45,6 +45,7 @@ __all__ = [
     "unflatten",
     "config_dir",
     "to_mapping",
+    "read_text",
 ]
 
 
@@ -77,13 +78,19 @@ def config_dir() -> Path:
     raise ConfigError(f"{here}: config directory not found (set CLUTCH_CONFIG_DIR)")
 
 
-def _read_yaml(path: Path) -> Any:
+def read_text(path: str | os.PathLike) -> str:
+    """The text of ``path``; a missing or unreadable file is a one-line :class:`ConfigError`."""
     try:
-        text = Path(path).read_text()
+        return Path(path).read_text()
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc.__class__.__name__})") \
+            from None
+
+
+def _read_yaml(path: Path) -> Any:
+    text = read_text(path)
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from clutch_plant.config import ConfigError
+from clutch_plant.config import ConfigError, read_text
 
 __all__ = ["read_flux_csv", "step_means", "synthetic_launch", "repeat_cycle"]
 
@@ -29,12 +29,7 @@ COLUMNS = ("time_s", "heat_flux_w_m2")
 def read_flux_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(time_s, heat_flux_w_m2) arrays; bad content raises a one-line :class:`ConfigError`."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc.__class__.__name__})") from None
+    text = read_text(path)
     rows = list(csv.reader(line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")))
     if not rows:
         raise ConfigError(f"{path}: empty file (need columns {','.join(COLUMNS)})")

@@ -57,26 +57,25 @@ def m_orthonormal_basis(X: np.ndarray, M, rel_tol: float, max_order: int) -> np.
     """``V`` with ``V^T M V = I`` spanning the dominant part of ``X`` (columns scaled first)."""
     X = X / np.sqrt(np.einsum("ij,ij->j", X, M @ X))[None, :]
     for _ in range(2):   # twice: the second pass repairs round-off of the first
-        G = X.T @ (M @ X)
-        lam, U = sla.eigh(0.5 * (G + G.T))
-        order = np.argsort(lam)[::-1]
-        lam, U = lam[order], U[:, order]
-        keep = lam > rel_tol * lam[0]
-        keep[max_order:] = False
-        X = X @ (U[:, keep] / np.sqrt(lam[keep]))
+        X = _m_gram_eig_basis(X, M, rel_tol, max_order)
     return X
 
 
-def pod_basis(snapshots_theta: np.ndarray, M, rel_tol: float, max_order: int) -> np.ndarray:
-    """M-weighted POD of snapshot columns (deviation from T_inf), plus the uniform field."""
-    X = np.column_stack([np.ones(snapshots_theta.shape[0]), snapshots_theta])
+def _m_gram_eig_basis(X: np.ndarray, M, rel_tol: float, max_order: int) -> np.ndarray:
+    """Columns of ``X`` combined along the dominant eigenvectors of its M-Gram matrix, M-orthonormal."""
     G = X.T @ (M @ X)
     lam, U = sla.eigh(0.5 * (G + G.T))
     order = np.argsort(lam)[::-1]
     lam, U = lam[order], U[:, order]
     keep = lam > rel_tol * lam[0]
     keep[max_order:] = False
-    V = X @ (U[:, keep] / np.sqrt(lam[keep]))
+    return X @ (U[:, keep] / np.sqrt(lam[keep]))
+
+
+def pod_basis(snapshots_theta: np.ndarray, M, rel_tol: float, max_order: int) -> np.ndarray:
+    """M-weighted POD of snapshot columns (deviation from T_inf), plus the uniform field."""
+    X = np.column_stack([np.ones(snapshots_theta.shape[0]), snapshots_theta])
+    V = _m_gram_eig_basis(X, M, rel_tol, max_order)
     return m_orthonormal_basis(V, M, 1e-14, max_order)
 
 
