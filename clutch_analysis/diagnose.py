@@ -280,7 +280,10 @@ class DiagnoseSettings:
                                     0.0, lo_open=True)
     max_causes: int = param("-", "most causes in the extended model", 1, 4)
     complete_score: float = param("-", "no further cause is sought when the first explains this share", 0.0, 1.0)
-    max_pool: int = param("-", "further-cause trials per round (the best-scoring remaining candidates)", 1, 20)
+    max_pool: int = param("-", "further-cause trials per round (the remaining candidates that best explain "
+                          "the current residual)", 1, 20)
+    joint_design_points: int = param("-", "space-filling sample size for the second start of a joint fit "
+                                     "(0 = start at the new cause's nominal value)", 0, 4096)
     max_nfev: int = param("-", "model evaluations per fit", 2, 200)
     xtol: float = param("-", "least-squares step tolerance (relative)", 1e-12, 0.1)
     ftol: float = param("-", "least-squares cost-change tolerance (relative)", 1e-12, 0.1)
@@ -559,6 +562,41 @@ def _score(ms_nom: np.ndarray, ms_c: np.ndarray) -> float:
     return float((np.sum(ms_nom) - np.sum(ms_c)) / excess)
 
 
+def _design_start(run_rows, theta0, idx, params, cur_x, bounds, fixed_starts, n_points: int) -> np.ndarray:
+    """Best of a space-filling sample as the second start of a joint fit (stage 2).
+
+    Two interacting effects can each do almost nothing alone and explain the data together;
+    the first cause's single fit then over-attributes (its value is too large), and neither
+    "first cause as fitted + second at its single fit" nor "+ second at nominal" lies in the
+    joint optimum's basin.  So the joint box is sampled with a scrambled Sobol design (fixed
+    seed, deterministic): the current causes' parameters over their nominal-to-fitted span
+    widened by 25 % each side, the new cause's over its bounds; the sample, plus the two fixed
+    starts, is evaluated in one batch and the row with the smallest RSS is returned (the
+    fixed ``fixed_starts[1]`` when it is best).  Multi-start with a space-filling design:
+    Gyorgy & Kocsis 2011; Sobol sequences: scipy.stats.qmc.
+    """
+    from scipy.stats import qmc
+
+    lo = np.array([getattr(bounds, p).lo for p in params], float)
+    hi = np.array([getattr(bounds, p).hi for p in params], float)
+    k = len(cur_x)
+    nom = theta0[idx]
+    a = np.minimum(nom[:k], cur_x)
+    b = np.maximum(nom[:k], cur_x)
+    pad = 0.25 * (b - a)
+    box_lo = np.concatenate([np.maximum(a - pad, lo[:k]), lo[k:]])
+    box_hi = np.concatenate([np.minimum(b + pad, hi[:k]), hi[k:]])
+    m = 1 << max(1, int(np.ceil(np.log2(n_points))))
+    u = qmc.Sobol(d=len(params), scramble=True, seed=12345).random(m)[:n_points]
+    X = np.vstack([np.asarray(fixed_starts, float), box_lo + u * (box_hi - box_lo)])
+    Th = np.repeat(theta0[None], X.shape[0], axis=0)
+    Th[:, idx] = X
+    R = run_rows(Th)
+    rss = np.einsum("ij,ij->i", R, R)
+    rss[0] = np.inf          # the first fixed start is a start of its own already
+    return X[int(np.argmin(rss))].copy()
+
+
 def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=None) -> Diagnosis:
     """Diagnose measured ``data`` (:class:`clutch_analysis.measured.MeasuredData`) against the
     nominal ``plant`` / ``thermal`` parameters (default ``config/plant.yaml``,
@@ -709,6 +747,7 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
         cur_ms = best.ms_heldout
         cur_fit = best.ms_fit
         cur_bic = best.bic
+        cur_r = r_nom + best.correction
         for o in supported[1:]:
             if tie(best, o) and corr(best, o) >= ds.confusion_corr:
                 alternates.append(o)
@@ -722,18 +761,35 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
             if any(within) or (len(selected) == 1 and best.score >= ds.complete_score):
                 break            # the extended model already explains the data (within noise / almost all)
             # a further cause need not explain much alone (the first one dominates the
-            # residual), but it must have improved on the nominal model by itself
-            pool = [c for c in sorted(results, key=lambda c_: -c_.score)
+            # residual), but it must have improved on the nominal model by itself.  The pool is
+            # ranked by what each candidate's own fitted correction u would remove from the
+            # *current* residual r, (r.u)^2 / u.u (one matching-pursuit step, Mallat & Zhang,
+            # IEEE TSP 41, 1993), not by its score against the nominal model: effects alike to
+            # the first cause score high alone but explain little of what it leaves
+            def _pursuit(c_):
+                u = c_.correction
+                uu = float(u @ u)
+                return float(cur_r @ u) ** 2 / uu if uu > 0.0 else 0.0
+            pool = [c for c in sorted(results, key=lambda c_: -_pursuit(c_))
                     if c not in selected and c not in alternates and c.delta_bic <= -ds.min_delta_bic and c.score > 0.0
                     and not set(c.params) & set(cur_params)][:ds.max_pool]
             if not pool:
                 break
+            # two starts per candidate: its own single fit, and its nominal value (the current
+            # model itself, so that start can only improve on it); the lower RSS is kept.  A
+            # single fit biased by the first cause (e.g. at a bound) is a poor joint start.
             jobs = []
             for c in pool:
                 params = cur_params + list(c.params)
-                x0 = np.concatenate([cur_x, c.x])
-                jobs.append(make_job(params, x0, cur_ms))
-            res2 = run_jobs(run_rows, jobs)
+                x_nom = theta0[[col[p_] for p_ in c.params]]
+                starts = [np.concatenate([cur_x, c.x]), np.concatenate([cur_x, x_nom])]
+                if ds.joint_design_points > 0:
+                    starts[1] = _design_start(run_rows, theta0, [col[p_] for p_ in params], params, cur_x,
+                                              bounds, starts, ds.joint_design_points)
+                for x0 in starts:
+                    jobs.append(make_job(params, x0, cur_ms))
+            res_all = run_jobs(run_rows, jobs)
+            res2 = [min(res_all[2 * k], res_all[2 * k + 1], key=lambda fr: fr[0].rss) for k in range(len(pool))]
             best2 = None
             for c, (f, rh) in zip(pool, res2):
                 params = cur_params + list(c.params)
@@ -755,6 +811,7 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
             selected.append(c)
             cur_params = jr.params
             cur_x, cur_std, cur_ms, cur_bic, cur_fit = jr.x, jr.std, jr.ms_heldout, jr.bic, jr.ms_fit
+            cur_r = r_nom + jr.correction
             joint_fit = jr
         joint_ms_ho = cur_ms
         extended = {p: (float(v), float(sd)) for p, v, sd in zip(cur_params, cur_x, cur_std)}

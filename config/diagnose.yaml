@@ -122,7 +122,8 @@ diagnose_node:
       separation_ratio: 3.0        # [-] a measurement separates two causes when their predictions differ by 3 sensor sigmas (RMS)
       max_causes: 2                # [-] at most two causes are combined in the extended model
       complete_score: 0.99         # [-] no second cause is sought when the first removes 99 % of the above-noise held-out error
-      max_pool: 3                  # [-] a second cause is tried among the three best remaining candidates
+      max_pool: 3                  # [-] a second cause is tried among the three remaining candidates that best explain the current residual
+      joint_design_points: 128     # [-] Sobol sample of the joint box for the second start of a joint fit (one batch, ~1.5 s)
       max_nfev: 10                 # [-] model evaluations per least-squares fit (each evaluation is one batch)
       xtol: 0.0001                 # [-] relative step tolerance: 1e-4 of a parameter is far below its uncertainty
       ftol: 0.0001                 # [-] relative cost change at which a fit stops

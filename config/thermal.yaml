@@ -22,8 +22,13 @@ thermal_node:
         specific_heat_j_kgk: 540.0   # [J/(kg K)] Table 1
       inner_overhang_m: 0.003        # [m] ring inner edge 3 mm inside the facing (typical cast plate, docs/thermal.md)
       outer_overhang_m: 0.006        # [m] ring outer edge 6 mm outside the facing (typical cast plate, docs/thermal.md)
-      zone_edges_fraction: [0.30, 0.60]        # [-] radial zone edges (fractions of the ring span), docs/thermal.md
-      zone_thickness_m: [0.005, 0.008, 0.012]  # [m] thinner inner zone (section 5.1); 5-12 mm, within the brief's "several mm to ~15 mm"; sweep in docs/thermal.md
+      # Section identified from the paper's two headline figures (docs/thermal.md "Plate section"):
+      # the paper gives no drawing, only "a reduced thickness in the internal zone" (sec. 5.1).
+      # A thin inner lip keeps each slip's heat (430-450 K after five launch-1 cycles) while the
+      # mean radius, in the 7 mm zone, rises 30-35 K per slip, both with the plant's own heat.
+      # The production-like 5/8/12 mm section at [0.30, 0.60] gives 396 K (sweep in docs/thermal.md).
+      zone_edges_fraction: [0.35, 0.60]        # [-] radial zone edges (fractions of the ring span): inner lip = 16 mm of the 46.5 mm span
+      zone_thickness_m: [0.003, 0.007, 0.012]  # [m] 3 mm inner lip, 7 mm middle, 12 mm outer rim; fitted, docs/thermal.md
     interface:
       model: charron                 # [-] eq. (5), each body heated by its share (section 4); 'conjugate' = perfect contact
       partition_scale: 1.0           # [-] factor on Charron's gamma, 1 = eq. (5) (fit parameter for measured data)
