@@ -9,6 +9,12 @@
    the bag size, and the rosbags writer alone (re-writing the recorded raw messages).
 
     .venv/bin/python bench/bench_graph.py [--quick]     # --quick: x1 and 10 s real time
+    .venv/bin/python bench/bench_graph.py --lockstep-only --repeats 3 --trace
+
+``--repeats N`` alternates N pairs (simulate, graph) and prints each pair's ratio and the
+median; ``--trace`` adds the per-step critical path of the last graph run (DDS hops,
+controller, FE, publishing; ``CLUTCH_NODE_TRACE``, :mod:`clutch_tcu.ros.steptrace`) and the
+CPU time per step of each process.
 
 The machine is shared: the figures are of this run; the ratio graph/simulate is the one
 to compare between machines.
@@ -77,10 +83,54 @@ def _writer_alone(bag, tmp):
     return dt / len(msgs) * 1e6, len(msgs)
 
 
+def _proc_cpu_s(pid: int) -> float:
+    """utime + stime of every thread of ``pid`` so far [s] (Linux /proc; NaN elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def _graph_once(n: int, tmp: Path, tag: str, trace_dir: Path | None = None):
+    """One lockstep run; -> (run_graph result, CPU ms per step of each process while stepping)."""
+    from clutch_tcu.ros.run_cli import run_graph
+
+    cpu = {}
+
+    def on_progress(sim_s, ctl):
+        pids = {name: p.pid for name, p in ctl.procs.items()}
+        pids["recorder"] = os.getpid()
+        if sim_s > 0 and "a" not in cpu:
+            cpu["a"] = (sim_s, {k: _proc_cpu_s(p) for k, p in pids.items()})
+        if "a" in cpu and sim_s >= cpu["total"] - 1e-9 and "b" not in cpu:
+            cpu["b"] = (sim_s, {k: _proc_cpu_s(p) for k, p in pids.items()})
+    from clutch_plant.scenario import load_scenario, scenario_plant_params
+    sc = load_scenario("launch1")
+    tc = scenario_plant_params(sc).sim.control_period_s
+    cpu["total"] = round(sc.cycle_s / tc) * tc * n
+    if trace_dir is not None:
+        trace_dir.mkdir(parents=True, exist_ok=True)
+        os.environ["CLUTCH_NODE_TRACE"] = str(trace_dir)
+    try:
+        res = run_graph("launch1", n, tmp / f"lockstep_{tag}", progress=False, log_dir=tmp / f"logs_{tag}",
+                        on_progress=on_progress)
+    finally:
+        os.environ.pop("CLUTCH_NODE_TRACE", None)
+    per_step = {}
+    if "a" in cpu and "b" in cpu:
+        steps = (cpu["b"][0] - cpu["a"][0]) / tc
+        per_step = {k: (cpu["b"][1][k] - cpu["a"][1][k]) / steps * 1e3 for k in cpu["a"][1]}
+    return res, per_step
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="launch1 x1 and ~10 s of real time")
     ap.add_argument("--lockstep-only", action="store_true", help="only part 1 (sim-time graph vs simulate)")
+    ap.add_argument("--repeats", type=int, default=1, help="part 1: alternate N (simulate, graph) pairs")
+    ap.add_argument("--trace", action="store_true", help="part 1: per-step critical path of the last graph run")
     args = ap.parse_args(argv)
     os.environ.setdefault("HOME", tempfile.gettempdir())
     os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.environ["HOME"], ".ros", "log"))
@@ -91,31 +141,49 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="bench_graph_"))
     try:
         print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-        # 1. sim-time graph vs clutch simulate
-        sim_s, sim_wall = _simulate(n)
-        res = run_graph("launch1", n, tmp / "lockstep", progress=False, log_dir=tmp / "logs_ls")
-        if not res["completed"]:
-            print("lockstep run did not complete", res["node_exit"])
-            return 1
-        d, pt, tt = _timing(tmp / "lockstep")
-        rtf_step = res["stepping_rtf"]
-        rtf_all = res["sim_s"] / res["wall_s"]
-        rtf_sim = sim_s / sim_wall
-        print(f"\n1. sim-time lockstep graph, launch1 x {n} ({res['sim_s']:.2f} s simulated, mMPC, FE truth, ROM observer)")
-        print(f"   graph stepping:          {res['stepping_wall_s']:7.2f} s wall  -> {rtf_step:6.1f}x real time (target >= 10x)")
-        print(f"   graph incl. start-up:    {res['wall_s']:7.2f} s wall  -> {rtf_all:6.1f}x")
-        print(f"   clutch simulate (same):  {sim_wall:7.2f} s wall  -> {rtf_sim:6.1f}x")
-        print(f"   ratio graph/simulate (stepping): {rtf_step / rtf_sim:.3f}")
-        print(f"   plant step+publish p50/p99: {float(pt.get('step_wall_p50_ms', 'nan')):.2f} / "
-              f"{float(pt.get('step_wall_p99_ms', 'nan')):.2f} ms; wait for TCU p50/p99: "
-              f"{float(pt.get('wait_p50_ms', 'nan')):.2f} / {float(pt.get('wait_p99_ms', 'nan')):.2f} ms; "
-              f"controller step p99 {float(tt.get('controller_step_p99_ms', 'nan')):.2f} ms")
+        # 1. sim-time graph vs clutch simulate (alternated pairs)
+        ratios = []
+        for rep in range(max(1, args.repeats)):
+            last = rep == max(1, args.repeats) - 1
+            sim_s, sim_wall = _simulate(n)
+            res, cpu = _graph_once(n, tmp, str(rep), tmp / "trace" if (args.trace and last) else None)
+            if not res["completed"]:
+                print("lockstep run did not complete", res["node_exit"])
+                return 1
+            d, pt, tt = _timing(tmp / f"lockstep_{rep}")
+            rtf_step = res["stepping_rtf"]
+            rtf_all = res["sim_s"] / res["wall_s"]
+            rtf_sim = sim_s / sim_wall
+            ratios.append((rtf_step, rtf_sim))
+            print(f"\n1. sim-time lockstep graph, launch1 x {n} ({res['sim_s']:.2f} s simulated, mMPC, FE truth, "
+                  f"ROM observer), pair {rep + 1}/{max(1, args.repeats)}, load {os.getloadavg()[0]:.2f}")
+            print(f"   graph stepping:          {res['stepping_wall_s']:7.2f} s wall  -> {rtf_step:6.1f}x real time (target >= 10x)")
+            print(f"   graph incl. start-up:    {res['wall_s']:7.2f} s wall  -> {rtf_all:6.1f}x")
+            print(f"   clutch simulate (same):  {sim_wall:7.2f} s wall  -> {rtf_sim:6.1f}x")
+            print(f"   ratio graph/simulate (stepping): {rtf_step / rtf_sim:.3f}")
+            print(f"   plant step+publish p50/p99: {float(pt.get('step_wall_p50_ms', 'nan')):.2f} / "
+                  f"{float(pt.get('step_wall_p99_ms', 'nan')):.2f} ms; wait for TCU p50/p99: "
+                  f"{float(pt.get('wait_p50_ms', 'nan')):.2f} / {float(pt.get('wait_p99_ms', 'nan')):.2f} ms; "
+                  f"controller step p99 {float(tt.get('controller_step_p99_ms', 'nan')):.2f} ms")
+            if cpu:
+                print("   CPU per step while stepping [ms]: " + ", ".join(f"{k} {v:.2f}" for k, v in cpu.items())
+                      + f"; total {sum(cpu.values()):.2f}")
+        if len(ratios) > 1:
+            import statistics
+            print(f"\n   {len(ratios)} pairs: graph " + " / ".join(f"{g:.1f}x" for g, _ in ratios)
+                  + ", simulate " + " / ".join(f"{s:.1f}x" for _, s in ratios)
+                  + f"; median ratio graph/simulate {statistics.median(g / s for g, s in ratios):.3f}")
+        if args.trace:
+            from clutch_tcu.ros.steptrace import critical_path
+            print("\n   per-step critical path of the last graph run (us; CPU = thread CPU time):")
+            for label, p50, mean, p90 in critical_path(tmp / "trace"):
+                print(f"   {label:55s} p50 {p50:7.1f}  mean {mean:7.1f}  p90 {p90:7.1f}")
         if args.lockstep_only:
             print(f"\nload average at end: {os.getloadavg()[0]:.2f}")
             return 0
-        # 3. bag overhead (from the lockstep run)
+        # 3. bag overhead (from the last lockstep run)
         msgs = sum(res["messages"].values())
-        us_msg, n_msgs = _writer_alone(tmp / "lockstep", tmp)
+        us_msg, n_msgs = _writer_alone(tmp / f"lockstep_{max(1, args.repeats) - 1}", tmp)
         print(f"\n3. bag write overhead ({msgs} messages, {res['bag_bytes'] / 1e6:.2f} MB, "
               f"{res['bag_bytes'] / res['sim_s'] / 1e3:.0f} kB per simulated s)")
         print(f"   recorder process CPU: {res['recorder_cpu_s']:.2f} s = {res['recorder_cpu_s'] / res['sim_s'] * 1e3:.1f} ms "

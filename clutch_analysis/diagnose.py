@@ -13,7 +13,9 @@ Method (``docs/diagnose.md`` is the user documentation):
    fitted with bounds; candidates are ranked by the share of the excess (above-noise)
    error they remove on *held-out* engagements (leave-one-engagement-out), gated by the
    BIC improvement and by residual whiteness (Ljung-Box), not by the fit error.
-   Greedy forward selection adds a second cause when it explains a further share.
+   Greedy forward selection adds a second cause when it explains a further share (pool
+   ranked by matching pursuit on the current residual; joint fits also start from the
+   best point of a Sobol design of the joint box, :func:`_design_start`).
 4. *Confusion*: two candidates whose held-out scores tie and whose fitted corrections
    correlate explain the same residual; the unmeasured channel on which their fitted
    models differ most (in sensor sigmas) is the measurement that separates them.

@@ -7,8 +7,9 @@ period exactly what :func:`clutch_plant.simulator.simulate` does): command messa
 Publishes (layout: :mod:`clutch_tcu.ros.topics`): ``measurements`` (what a TCU measures:
 engine and disc speed, bearing position, ECU torque estimate), the truth topics
 ``truth/driveline``, ``truth/clutch_state``, ``truth/<surface>_temp_<radius>``,
-``/clock`` (sim time), ``diagnostics`` and ``timing`` (wall-clock figures, the only
-non-deterministic topic), and the latched ``graph/parameters``.  Subscribes ``commands``.
+``/clock`` (sim time, every ``graph.clock_every_steps`` steps and at the end),
+``diagnostics`` and ``timing`` (wall-clock figures, the only non-deterministic topic), and
+the latched ``graph/parameters``.  Subscribes ``commands``.
 
 Modes (``graph.realtime``):
 
@@ -31,6 +32,7 @@ from clutch_plant.config import to_mapping
 from clutch_plant.params import PlantParams
 from clutch_tcu.interface import PlantCommand
 from clutch_tcu.ros import msgs as M
+from clutch_tcu.ros import steptrace as TR
 from clutch_tcu.ros import topics as T
 from clutch_tcu.ros.graph_params import PlantGraphParams
 from clutch_tcu.ros.node_common import declare_run_params, node_main
@@ -89,6 +91,7 @@ class PlantNode(Node):
     # -- callbacks -------------------------------------------------------------------------
     def on_command(self, data: bytes) -> None:
         stamp, y_cmd, te_cmd, gear, _, _ = M.command_from_cdr(data)      # raw subscription
+        TR.event("p_cmd", stamp // self.core.dt_ns)
         if stamp < self._cmd_stamp:
             return  # an old command (e.g. from a restarted TCU's backlog)
         if stamp < self.core.stamp_ns():
@@ -109,10 +112,12 @@ class PlantNode(Node):
         self.pub_params.publish(M.String(data=yaml.safe_dump(doc, sort_keys=True)))
 
     def publish_measurement(self) -> None:
+        """Measurement k (the TCU starts on it), then ``/clock`` = t_k every ``clock_every_steps``."""
         core = self.core
         ns = core.stamp_ns()
-        self.pub_clock.publish(M.clock(ns, raw=True))
         self.pub_meas.publish(M.measurement_msg(core.measure(), ns, raw=True))
+        if core.k % self.graph.clock_every_steps == 0:
+            self.pub_clock.publish(M.clock(ns, raw=True))
 
     def publish_sample(self, s) -> None:
         ns = s.stamp_ns
@@ -186,13 +191,17 @@ class PlantNode(Node):
             self._consecutive_misses = 0
         t0 = time.perf_counter()
         core.advance(self._cmd)
+        TR.event("p_adv", core.k)
         # measurement first: the TCU computes while the FE truth steps and the truth goes out
         if not core.done:
             self.publish_measurement()
         else:
-            self.pub_clock.publish(M.clock(core.stamp_ns(), raw=True))
+            self.pub_clock.publish(M.clock(core.stamp_ns(), raw=True))    # the end of the run
+        TR.event("p_meas", core.k)
         sample = core.complete()
+        TR.event("p_fe", core.k)
         self.publish_sample(sample)
+        TR.event("p_truth", core.k)
         self.step_wall_s.append(time.perf_counter() - t0)
         if core.k % self.graph.diagnostics_every_steps == 0 or core.done:
             self.publish_diagnostics("ok" if not self.tcu_absent else "warn",

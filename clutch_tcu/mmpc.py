@@ -50,7 +50,7 @@ from clutch_tcu.linearize import (NX, PHASE_LOCKED, PHASE_OPEN, PHASE_SLIP,
                                   continuous_model, discretise)
 from clutch_tcu.interface import ClutchTemps, TcuCommand, TcuMeasurement
 from clutch_tcu.qp import LinearMpc, OsqpSettings
-from clutch_tcu.references import clutch_speed_reference, engine_speed_reference, slip_ramp
+from clutch_tcu.references import clutch_speed_reference_values, engine_speed_reference_values, slip_ramp
 from clutch_tcu.tcu_params import PhaseTuning, TcuParams
 
 __all__ = ["MEMBERS", "MEMBER_PHASE", "StageTargets", "BankResult", "MpcBank",
@@ -501,8 +501,8 @@ class MmpcController:
         acceleration does not drop to zero at lock-up and step up again after it."""
         sc = self.scenario
         ts = tau + self._k
-        we = np.array([engine_speed_reference(sc.engine_ref, float(t))[0] for t in ts])
-        wc = np.array([clutch_speed_reference(sc, float(t))[0] for t in ts])
+        we = engine_speed_reference_values(sc.engine_ref, ts)
+        wc = clutch_speed_reference_values(sc, ts)
         g = self._ramp(ts - (sc.launch.lock_s - self.tp.scheduler.accel_lead_s),
                        sc.engaged.accel_rad_s2)
         return we + g, wc + g

@@ -32,6 +32,7 @@ from rclpy.node import Node
 
 from clutch_tcu.interface import ClutchTemps
 from clutch_tcu.ros import msgs as M
+from clutch_tcu.ros import steptrace as TR
 from clutch_tcu.ros import topics as T
 from clutch_tcu.ros.graph_params import TcuGraphParams
 from clutch_tcu.ros.node_common import declare_run_params, node_main
@@ -101,6 +102,7 @@ class TcuNode(Node):
     def on_measurement(self, data: bytes) -> None:
         ns, meas = M.measurement_from_cdr(data)
         k = ns // self.dt_ns
+        TR.event("t_meas", k)
         if k <= self.last_k:
             return
         if self.pending is not None and not self.graph.realtime:
@@ -200,13 +202,16 @@ class TcuNode(Node):
         self.pending = None
         self.last_k = k
         t0 = time.perf_counter()
+        TR.event("t_c0", k)
         cmd = self.core.step(k, meas, temps)
+        TR.event("t_c1", k)
         self.step_times.append(time.perf_counter() - t0)
         slip = meas.omega_engine_rad_s - meas.omega_clutch_rad_s
         refs = getattr(self.controller, "last_reference", (math.nan, math.nan))
         if not self.core.drop_this_command():
             self.pub_cmd.publish(M.command_msg(cmd, slip, k * self.dt_ns, refs=tuple(refs),
                                                mode_code=self.mode_codes.get(cmd.mode, -1), raw=True))
+        TR.event("t_pub", k)
         if k >= self.total_steps - 1:
             self.finished = True
         st = self.core.status()

@@ -8,10 +8,12 @@ It never subscribes to a truth topic.
 
 Joining: at the start of a run the measurement stamped 0 makes it publish its initial
 state stamped 0 (the estimate the TCU needs for step 0; the plant steps only once every
-node is matched).  After a restart mid-manoeuvre it rejoins on the first *command* ``k``
-it receives (from the initial temperature: the history is lost with the process) and
-publishes ``k+1`` on: a reliable writer that delivered command ``k`` to this reader
-delivers every later one, so the estimates run without a gap from the rejoin on.  (Joining
+node is matched).  Once joined it drops its ``measurements`` subscription (it needs only the
+commands from then on: one DDS delivery and one wake-up less per step).  After a restart
+mid-manoeuvre it rejoins on the first *command* ``k`` it receives (from the initial
+temperature: the history is lost with the process) and publishes ``k+1`` on: a reliable
+writer that delivered command ``k`` to this reader delivers every later one, so the
+estimates run without a gap from the rejoin on.  (Joining
 on a measurement mid-run would race the discovery of the TCU's ``commands`` writer: a
 command lost before that match would leave a hole right after the rejoin.)  Lost commands
 are bridged with the last torque and slip held (:class:`ObserverCore`).
@@ -24,6 +26,7 @@ import sys
 from rclpy.node import Node
 
 from clutch_tcu.ros import msgs as M
+from clutch_tcu.ros import steptrace as TR
 from clutch_tcu.ros import topics as T
 from clutch_tcu.ros.graph_params import ThermalGraphParams
 from clutch_tcu.ros.node_common import declare_run_params, node_main
@@ -66,7 +69,13 @@ class ThermalNode(Node):
         self.get_logger().info("observer ready: waiting for measurements")
 
     def on_tick(self) -> None:
-        """Say once when the estimates have readers (TCU + recorder): a restart has rejoined."""
+        """Say once when the estimates have readers (TCU + recorder): a restart has rejoined.
+
+        Also drops the measurements subscription once joined (outside the wait set's dispatch;
+        ``spin_fast`` rebuilds its wait set when the node's subscriptions change)."""
+        if self.joined and self.sub_meas is not None:
+            self.destroy_subscription(self.sub_meas)
+            self.sub_meas = None
         if not self._matched:
             n = self.pub_temp[T.temp_topic("observer", "interface", "mean")].get_subscription_count()
             if n >= 2 and self.sub_cmd.get_publisher_count() >= 1:
@@ -101,6 +110,7 @@ class ThermalNode(Node):
     def on_command(self, data: bytes) -> None:
         stamp, _, _, _, torque_est, slip = M.command_from_cdr(data)
         k = stamp // self.dt_ns
+        TR.event("o_cmd", k)
         if not self.joined:
             self._join(k)
         gaps = self.core.n_gap_steps
@@ -110,6 +120,7 @@ class ThermalNode(Node):
         k1 = k + 1
         radial = k1 % self.graph.radial_every_steps == 0 or k1 >= self.total_steps
         self.publish_estimate(k1, radial)
+        TR.event("o_pub", k1)
         if k1 % self.graph.diagnostics_every_steps == 0 or self.core.n_gap_steps != gaps:
             level = "ok" if self.core.n_gap_steps == 0 else "warn"
             text = "estimating" if level == "ok" else f"{self.core.n_gap_steps} periods without command bridged"

@@ -15,6 +15,7 @@ plant_node:
       lockstep_timeout_s: 2.0       # [s] a lockstep step takes ~1 ms; 2 s only expires on a lost message or a dead TCU (a loaded CI box can stall a process for tenths of a second)
       absent_after_misses: 5        # [-] 5 lost commands in a row = TCU gone: stop waiting (hold) until it is back
       radial_every_steps: 10        # [steps] inner/outer radii at 10 Hz (Fig. 16 curves; mean radius every step); halves the messages per step
+      clock_every_steps: 10         # [steps] /clock at 10 Hz of sim time (+ the last step): every node stamps from the step index, none runs a sim-time timer; each /clock wakes the TCU, the observer and the recorder (docs/ros.md, per-step cost)
       diagnostics_every_steps: 10   # [steps] 10 Hz diagnostics (REP 107-style status rate)
       finish_timeout_s: 10.0        # [s] wait for every reader to acknowledge the last step before exit
 tcu_node:

@@ -28,7 +28,8 @@ def test_bag_is_rosbag2_metadata_version_9_with_one_mcap_file(bag):
     files = meta["relative_file_paths"]
     assert len(files) == 1 and files[0].endswith(".mcap") and (bag / files[0]).is_file()
     topics = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert topics["measurements"] == 845 and topics["/clock"] == 846
+    # /clock every graph.clock_every_steps (10) steps, k = 0, 10, ..., 840, and at the end (845)
+    assert topics["measurements"] == 845 and topics["/clock"] == 85 + 1
     assert meta["message_count"] == sum(topics.values())
 
 

@@ -50,7 +50,7 @@ def test_every_control_period_is_recorded_on_every_topic(run1, series1):
     for t in (T.MEASUREMENTS, T.COMMANDS, T.TRUTH_DRIVELINE, T.TRUTH_CLUTCH_STATE,
               "truth/interface_temp_mean", "truth/cushion_temp_mean"):
         assert c[t] == n, t
-    assert c[T.CLOCK] == n + 1                                  # t_0 .. t_n
+    assert c[T.CLOCK] == len(range(0, n, 10)) + 1               # t_0, t_10 .. t_840 and t_n (clock_every_steps)
     assert c["observer/interface_temp_mean"] == n + 1           # estimate 0 .. n
     assert c["truth/interface_temp_inner"] == n // 10 + 1       # every 10th step and the last
     assert c[T.PARAMETERS] == 1

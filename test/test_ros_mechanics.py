@@ -365,3 +365,64 @@ def test_stamps_are_exact_integer_multiples_of_the_control_period(launch1):
     assert all((k * dt_ns) * 1e-9 == pytest.approx(k * 0.01, abs=1e-12) for k in range(0, 10000, 997))
     assert topics.TOPIC_TYPES[topics.CLOCK] == "rosgraph_msgs/msg/Clock"
     assert all(t == topics.CLOCK or not t.startswith("/") for t in topics.TOPIC_TYPES)
+
+
+# -- scheduling of the DDS timer threads ----------------------------------------------------
+
+@pytest.mark.skipif(not (hasattr(os, "SCHED_BATCH") and os.path.isdir("/proc/self/task")), reason="Linux only")
+def test_batch_dds_threads_sets_sched_batch_on_the_named_threads_only():
+    import ctypes
+    import threading
+
+    from clutch_tcu.ros.node_common import batch_dds_threads
+
+    libc = ctypes.CDLL(None)
+    ready, done = threading.Event(), threading.Event()
+    tids = {}
+
+    def worker(name: bytes):
+        libc.prctl(15, ctypes.c_char_p(name), 0, 0, 0)        # PR_SET_NAME: the thread's comm
+        tids[name] = threading.get_native_id()
+        if len(tids) == 2:
+            ready.set()
+        done.wait(10.0)
+
+    threads = [threading.Thread(target=worker, args=(n,)) for n in (b"dds.ev.test", b"other.thread")]
+    for t in threads:
+        t.start()
+    try:
+        assert ready.wait(10.0)
+        assert batch_dds_threads(("dds.ev.test",)) == 1
+        assert os.sched_getscheduler(tids[b"dds.ev.test"]) == os.SCHED_BATCH
+        assert os.sched_getscheduler(tids[b"other.thread"]) == os.SCHED_OTHER
+        assert os.sched_getscheduler(threading.get_native_id()) == os.SCHED_OTHER
+    finally:
+        done.set()
+        for t in threads:
+            t.join()
+
+
+def test_steptrace_critical_path_pairs_the_events_of_one_step(tmp_path):
+    """CLUTCH_NODE_TRACE files -> segments: an event of step k is paired with the other
+    event of step k (or k+1), wall from monotonic stamps, CPU from the thread clock."""
+    import json
+
+    from clutch_tcu.ros.steptrace import critical_path
+
+    plant, tcu = [], []
+    for k in range(300):
+        t0 = k * 1_000_000                                   # a step every 1 ms
+        plant += [("p_adv", k, t0, 0), ("p_meas", k, t0 + 20_000, k * 300_000)]
+        tcu += [("t_meas", k, t0 + 100_000, 0), ("t_c0", k, t0 + 110_000, k * 700_000),
+                ("t_c1", k, t0 + 610_000, k * 700_000 + 480_000)]
+        plant.append(("p_cmd", k, t0 + 700_000, 0))
+    (tmp_path / "plant_node.json").write_text(json.dumps(plant))
+    (tmp_path / "tcu_node.json").write_text(json.dumps(tcu))
+    seg = {label: p50 for label, p50, _, _ in critical_path(tmp_path)}
+    assert seg["step period (measurement k -> k+1)"] == pytest.approx(1000.0)
+    assert seg["hop: plant mechanics done -> TCU has measurement"] == pytest.approx(100.0)
+    assert seg["TCU: controller step"] == pytest.approx(500.0)
+    assert seg["hop: controller done -> plant has command"] == pytest.approx(90.0)
+    assert seg["CPU TCU: controller step"] == pytest.approx(480.0)
+    assert seg["CPU TCU thread per step"] == pytest.approx(700.0)
+    assert "observer: command k -> estimate k+1 out" not in seg      # no observer file

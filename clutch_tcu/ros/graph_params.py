@@ -32,6 +32,8 @@ class PlantGraphParams:
     absent_after_misses: int = param("-", "consecutive missed commands after which the plant stops waiting "
                                      "(free-runs on the held command) until a command arrives", 1, 100000)
     radial_every_steps: int = param("steps", "inner/outer radius temperatures are published every N steps", 1, 100000)
+    clock_every_steps: int = param("steps", "/clock is published every N control steps (and at the end of the run)",
+                                   1, 100000)
     diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
     finish_timeout_s: float = param("s", "wall time to wait for every subscriber to acknowledge the last step",
                                     0.0, 600.0)

@@ -5,8 +5,8 @@ CPU a message here); the plant's lockstep loop and the recorder instead wait on 
 ``rcl`` wait set and take every ready message directly (about 20 us).  A SIGINT/SIGTERM
 guard condition wakes the wait, so Ctrl-C is never stuck in a wait.
 
-Lockstep protocol (docs/ros.md): the plant publishes measurements, truth and ``/clock``
-stamped ``k*dt``; the TCU answers with ``commands`` stamped ``k`` once it has measurement
+Lockstep protocol (docs/ros.md): the plant publishes measurement ``k`` stamped ``k*dt``
+(then ``/clock`` every ``graph.clock_every_steps`` steps, the FE step and the truth); the TCU answers with ``commands`` stamped ``k`` once it has measurement
 ``k`` and the observer estimate ``k``; the observer turns command ``k`` (torque estimate x
 measured slip) into estimate ``k+1``; the plant steps when command ``k`` is in (or after
 ``lockstep_timeout_s``, holding the last command).

@@ -21,7 +21,7 @@ from typing import Callable, Sequence
 
 from clutch_plant.config import ConfigError
 
-__all__ = ["RUN_PARAMS", "declare_run_params", "node_main", "ensure_log_dir"]
+__all__ = ["RUN_PARAMS", "declare_run_params", "node_main", "ensure_log_dir", "batch_dds_threads"]
 
 #: parameters of a run (not physics): set by ``clutch run`` / the launch file with ``-p``
 RUN_PARAMS = {
@@ -48,6 +48,30 @@ def declare_run_params(node) -> tuple[str, int]:
     if isinstance(n, bool) or not isinstance(n, int):
         raise ConfigError(f"<ros parameters>: engagements: expected an integer, got {n!r}")
     return sc, n
+
+
+def batch_dds_threads(prefixes: tuple[str, ...] = ("dds.ev",)) -> int:
+    """Put this process's DDS threads named ``prefixes*`` under ``SCHED_BATCH``; returns how many.
+
+    Fast DDS wakes its event thread (``dds.ev.N``: heartbeat and acknowledgement timers) on
+    every write, about 14 times per lockstep step in the plant; as a normal thread it
+    preempts the node's own thread each time.  ``SCHED_BATCH`` keeps its fair CPU share
+    (no starvation, unlike a nice value) and only stops it preempting on wake-up
+    (sched(7)); unprivileged, Linux only (elsewhere, or if refused, nothing changes).
+    """
+    if not hasattr(os, "SCHED_BATCH") or not os.path.isdir("/proc/self/task"):
+        return 0
+    n = 0
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                comm = f.read().strip()
+            if comm.startswith(prefixes):
+                os.sched_setscheduler(int(tid), os.SCHED_BATCH, os.sched_param(0))
+                n += 1
+        except (OSError, ValueError):
+            pass
+    return n
 
 
 def ensure_log_dir() -> None:
@@ -78,8 +102,11 @@ def node_main(node_name: str, make_node: Callable[[], object], prevalidate_block
         return 2
     node = None
     rc = 0
+    from clutch_tcu.ros import steptrace
+    steptrace.enable(node_name)             # profiling aid (CLUTCH_NODE_TRACE=DIR), else a no-op
     try:
         node = make_node()
+        batch_dds_threads()                 # the DDS timer thread does not preempt the node
         prof_dir = os.environ.get("CLUTCH_NODE_PROFILE")   # profiling aid: cProfile of run()
         if prof_dir:
             import cProfile

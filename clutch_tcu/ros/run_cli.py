@@ -260,6 +260,7 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
 
     from clutch_tcu.ros import topics as T
     from clutch_tcu.ros.lockstep import Poller
+    from clutch_tcu.ros.node_common import batch_dds_threads
     from clutch_tcu.ros.recorder import BagRecorder
 
     stop = {"sig": None}
@@ -291,6 +292,9 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
             "clutch_tcu.scenario": scenario.name, "clutch_tcu.engagements": str(engagements),
             "clutch_tcu.mode": "realtime" if realtime else "lockstep"})
         poller = Poller(node, recorder.subscriptions, sigint=False)
+        # the recorder is off the control path: its DDS threads (one wake-up per message)
+        # must not preempt the nodes' (SCHED_BATCH: same CPU share, no wake-up preemption)
+        batch_dds_threads(("dds.",))
         modules = dict(NODES)
 
         def start(name):
@@ -314,7 +318,10 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
                 poller.destroy()
                 poller = Poller(node, recorder.subscriptions, sigint=False)
                 gate_open = True
-            sim_s = recorder.last_stamp_ns.get(T.CLOCK, 0) * 1e-9
+            # simulated time: the truth sample of every step (/clock goes out every
+            # graph.clock_every_steps steps and at the end)
+            sim_s = max(recorder.last_stamp_ns.get(T.CLOCK, 0),
+                        recorder.last_stamp_ns.get(T.TRUTH_DRIVELINE, 0)) * 1e-9
             if sim_s > 0.0 and "t_first_step" not in result:
                 result["t_first_step"] = time.monotonic()
                 cpu_first, msgs_first = time.process_time(), recorder.total()
