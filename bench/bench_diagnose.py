@@ -37,6 +37,24 @@ from clutch_analysis.diagnose import diagnose, load_settings  # noqa: E402
 from clutch_analysis.generator import draw_effect, generate, load_generator_settings  # noqa: E402
 
 
+def replay_accuracy() -> int:
+    """RMS replay error per channel on noise-free nominal generated data (default recipe)."""
+    from clutch_analysis.diagnose import Comparison
+    from clutch_plant.params import load_plant_params
+    from clutch_thermal.params import load_thermal_params
+    ds, rs, _ = load_settings()
+    data, truth = generate(effects={}, seed=0, noise_scale=0.0)
+    rep = BatchReplay(data, load_plant_params(), load_thermal_params(), rs)
+    comp = Comparison(data, rep, ds)
+    r = comp.residuals(rep.run(rep.theta0[None]))[0]
+    print(f"noise-free nominal data, default recipe, facing up to {truth['max_facing_temp_k']:.0f} K:")
+    for i, c in enumerate(comp.channels):
+        m = comp.chan_of == i
+        rms = float(np.sqrt(np.mean(r[m] ** 2)) * comp.sigma[c])
+        print(f"  {c:22s} replay RMS error {rms:.4g}   (config replay_accuracy {comp.accuracy[c]:.4g})")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -44,7 +62,12 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", default="1,2", help="noise scales, comma separated")
     ap.add_argument("--null", type=int, default=2, help="null cases per noise scale")
     ap.add_argument("--json", default=None, help="also write the raw results to this file")
+    ap.add_argument("--accuracy", action="store_true",
+                    help="only measure the replay twin's own error on noise-free nominal data "
+                         "(the replay_accuracy of config/diagnose.yaml)")
     args = ap.parse_args(argv)
+    if args.accuracy:
+        return replay_accuracy()
     noises = [1.0] if args.quick else [float(x) for x in args.noise.split(",")]
     seeds = 1 if args.quick else args.seeds
     n_null = 1 if args.quick else args.null

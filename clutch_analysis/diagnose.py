@@ -258,6 +258,19 @@ class SigmaFloor:
 
 
 @_dc.dataclass(frozen=True)
+class ReplayAccuracy:
+    """RMS error of the replay twin itself on noise-free nominal data (``bench/bench_diagnose.py
+    --accuracy``): the verdict compares a channel's replay RMSE with the combined budget
+    ``sqrt(sigma_noise^2 + accuracy^2)``, so the twin's own discretisation error is not
+    reported as a discrepancy when the sensor noise is small."""
+
+    omega_rad_s: float = param("rad/s", "replay accuracy of speed channels", 0.0)
+    torque_nm: float = param("N m", "replay accuracy of torque channels", 0.0)
+    speed_m_s: float = param("m/s", "replay accuracy of the vehicle speed", 0.0)
+    temp_k: float = param("K", "replay accuracy of thermocouples", 0.0)
+
+
+@_dc.dataclass(frozen=True)
 class SensorSigma:
     torque_nm: float = param("N m", "bench torque sensor noise (separating measurement)", 0.0, lo_open=True)
     temp_k: float = param("K", "thermocouple noise (separating measurement)", 0.0, lo_open=True)
@@ -295,6 +308,7 @@ class DiagnoseSettings:
     temp_bins_c: tuple[float, ...] = param("degC", "facing-temperature range edges of the residual table",
                                            -50.0, 600.0)
     sigma_floor: SigmaFloor
+    replay_accuracy: ReplayAccuracy
     sensor_sigma: SensorSigma
 
 
@@ -404,11 +418,16 @@ class Comparison:
         fl = ds.sigma_floor
         floors = {"omega_engine_rad_s": fl.omega_rad_s, "omega_clutch_rad_s": fl.omega_rad_s,
                   "clutch_torque_nm": fl.torque_nm, "vehicle_speed_m_s": fl.speed_m_s}
+        ra = ds.replay_accuracy
+        accs = {"omega_engine_rad_s": ra.omega_rad_s, "omega_clutch_rad_s": ra.omega_rad_s,
+                "clutch_torque_nm": ra.torque_nm, "vehicle_speed_m_s": ra.speed_m_s}
         self.sigma = {}
+        self.accuracy = {}
         self.y = {}
         self.idx = {}
         for c in self.channels:
             self.sigma[c] = noise_sigma(data.channels[c], floors.get(c, fl.temp_k))
+            self.accuracy[c] = float(accs.get(c, ra.temp_k))
             self.y[c] = np.interp(tg, data.t_s, data.channels[c])
             if c in _MECH:
                 self.idx[c] = np.flatnonzero(mech_mask)
@@ -637,8 +656,12 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
     aic_nom, bic_nom = information_criteria(rss_nom, m, 0)
     w_nom = comp.whiteness(r_nom, ds.lb_lags)
     ratio = np.sqrt(ms_nom)
+    # the verdict's budget: sensor noise and the replay twin's own accuracy, in quadrature
+    budget = np.array([np.hypot(comp.sigma[c], comp.accuracy[c]) / comp.sigma[c] for c in comp.channels])
+    ratio_budget = ratio / budget
     nominal = {c: {"unit": _unit(c), "rmse": float(np.sqrt(ms_nom[i]) * comp.sigma[c]),
                    "noise_sigma": float(comp.sigma[c]), "ratio_to_noise": float(ratio[i]),
+                   "replay_accuracy": comp.accuracy[c], "ratio_to_budget": float(ratio_budget[i]),
                    "n": int(np.sum(comp.chan_of == i))}
                for i, c in enumerate(comp.channels)}
     nominal["_whiteness"] = float(w_nom)
@@ -647,7 +670,7 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
     where = _where_table(comp, r_nom, sim_nom, ds)
     notes = list(data.notes)
     timing = {"replay_windows": len(replay.windows)}
-    discrepancy = bool(np.any(ratio > ds.noise_ratio_threshold))
+    discrepancy = bool(np.any(ratio_budget > ds.noise_ratio_threshold))
     sims = {"nominal": {k: v[0] for k, v in sim_nom.items()}}
     if not discrepancy:
         timing["wall_s"] = time.perf_counter() - t_start

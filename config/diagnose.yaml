@@ -111,7 +111,7 @@ diagnose_node:
         beta: {lo: 0.20, hi: 0.28}                     # [-] paper 0.11
         tob_lag_s: {lo: 0.04, hi: 0.10}                # [s] hydraulic release bearing lag
     diagnosis:
-      noise_ratio_threshold: 1.3   # [-] a channel disagrees when its replay RMSE exceeds 1.3 x its sensor noise (null replays of generated data stay below 1.1)
+      noise_ratio_threshold: 1.3   # [-] a channel disagrees when its replay RMSE exceeds 1.3 x its budget: sensor noise and replay accuracy in quadrature (null replays of generated data: 1.0-1.15, bench/bench_diagnose.py)
       min_score: 0.3               # [-] a cause must explain >= 30 % of the excess (above-noise) held-out error
       min_delta_bic: 10.0          # [-] and improve BIC by >= 10 ("very strong", Kass & Raftery 1995)
       min_extra_score: 0.3         # [-] a further cause must explain >= 30 % of what the first leaves
@@ -136,6 +136,11 @@ diagnose_node:
         torque_nm: 0.05            # [N m] noise floor
         speed_m_s: 0.001           # [m/s] noise floor
         temp_k: 0.02               # [K] noise floor
+      replay_accuracy:             # RMS error of the replay twin on noise-free nominal generated data (bench/bench_diagnose.py --accuracy), added to the noise in quadrature for the verdict
+        omega_rad_s: 0.05          # [rad/s] measured 0.025 (engine) / 0.054 (disc) with the default recipe, facing to 597 K, 3/7/12 mm plate
+        torque_nm: 0.5             # [N m] not compared on generated data (no torque channel); ~0.1 % of a launch torque
+        speed_m_s: 0.001           # [m/s] measured 0.0010
+        temp_k: 0.025              # [K] measured 0.023 (plate thermocouple)
       sensor_sigma:                # noise of a sensor that is not fitted yet (separating measurement)
         torque_nm: 1.5             # [N m] bench torque flange, 0.3 % of 500 N m
         temp_k: 0.3                # [K] type-K thermocouple

@@ -115,3 +115,25 @@ def test_bad_data_is_one_line_and_exit_code_2(tmp_path, capsys):
     assert main(["diagnose", str(p)]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "missing required channel engine_torque_nm" in err
+
+
+def test_replay_accuracy_budget_keeps_noise_free_nominal_data_clean(tmp_path):
+    # noise-free nominal data: the sensor-noise estimate falls to its floors (0.01 rad/s), so
+    # the replay twin's own error (~0.05 rad/s disc speed, bench_diagnose.py --accuracy) is
+    # all that is left; with the measured replay_accuracy in the budget the verdict is clean,
+    # with a zero accuracy the same data would be called a discrepancy
+    from clutch_analysis.diagnose import diagnose
+    from clutch_plant.config import config_dir
+    data, _ = generate(effects={}, seed=0, noise_scale=0.0)
+    res = diagnose(data)
+    assert res.verdict == "no_discrepancy", res.nominal
+    text = (config_dir() / "diagnose.yaml").read_text()
+    start = text.index("      replay_accuracy:")
+    end = text.index("      sensor_sigma:")
+    zero = ("      replay_accuracy:\n        omega_rad_s: 0.0\n        torque_nm: 0.0\n"
+            "        speed_m_s: 0.0\n        temp_k: 0.0\n")
+    cfg = tmp_path / "diagnose_zero_accuracy.yaml"
+    cfg.write_text(text[:start] + zero + text[end:])
+    res0 = diagnose(data, config_path=cfg)
+    assert res0.verdict == "discrepancy"
+    assert res0.nominal["omega_clutch_rad_s"]["ratio_to_noise"] > 1.3

@@ -10,11 +10,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 42250000000
-    message_count: 43535
+    message_count: 39733
     path: launch1.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 43535
+  message_count: 39733
   relative_file_paths:
   - launch1.mcap
   ros_distro: rosbags
@@ -22,7 +22,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 4226
+  - message_count: 424
     topic_metadata:
       name: /clock
       offered_qos_profiles: []

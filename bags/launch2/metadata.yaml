@@ -10,11 +10,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 38500000000
-    message_count: 39667
+    message_count: 36202
     path: launch2.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 39667
+  message_count: 36202
   relative_file_paths:
   - launch2.mcap
   ros_distro: rosbags
@@ -22,7 +22,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 3851
+  - message_count: 386
     topic_metadata:
       name: /clock
       offered_qos_profiles: []

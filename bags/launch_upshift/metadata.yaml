@@ -10,11 +10,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 40000000000
-    message_count: 41212
+    message_count: 37612
     path: launch_upshift.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 41212
+  message_count: 37612
   relative_file_paths:
   - launch_upshift.mcap
   ros_distro: rosbags
@@ -22,7 +22,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 4001
+  - message_count: 401
     topic_metadata:
       name: /clock
       offered_qos_profiles: []
