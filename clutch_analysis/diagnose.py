@@ -257,6 +257,11 @@ class SigmaFloor:
     temp_k: float = param("K", "noise floor of thermocouples", 0.0, lo_open=True)
 
 
+#: channel -> field of :class:`SigmaFloor` / :class:`ReplayAccuracy` (thermocouples: ``temp_k``)
+_CHANNEL_KIND = {"omega_engine_rad_s": "omega_rad_s", "omega_clutch_rad_s": "omega_rad_s",
+                 "clutch_torque_nm": "torque_nm", "vehicle_speed_m_s": "speed_m_s"}
+
+
 @_dc.dataclass(frozen=True)
 class ReplayAccuracy:
     """RMS error of the replay twin itself on noise-free nominal data (``bench/bench_diagnose.py
@@ -415,19 +420,14 @@ class Comparison:
         tg = replay.t_grid
         mech_mask = replay.compared_mask()
         self.channels = [c for c in data.output_channels()]
-        fl = ds.sigma_floor
-        floors = {"omega_engine_rad_s": fl.omega_rad_s, "omega_clutch_rad_s": fl.omega_rad_s,
-                  "clutch_torque_nm": fl.torque_nm, "vehicle_speed_m_s": fl.speed_m_s}
-        ra = ds.replay_accuracy
-        accs = {"omega_engine_rad_s": ra.omega_rad_s, "omega_clutch_rad_s": ra.omega_rad_s,
-                "clutch_torque_nm": ra.torque_nm, "vehicle_speed_m_s": ra.speed_m_s}
         self.sigma = {}
         self.accuracy = {}
         self.y = {}
         self.idx = {}
         for c in self.channels:
-            self.sigma[c] = noise_sigma(data.channels[c], floors.get(c, fl.temp_k))
-            self.accuracy[c] = float(accs.get(c, ra.temp_k))
+            kind = _CHANNEL_KIND.get(c, "temp_k")       # thermocouples: any other channel
+            self.sigma[c] = noise_sigma(data.channels[c], getattr(ds.sigma_floor, kind))
+            self.accuracy[c] = float(getattr(ds.replay_accuracy, kind))
             self.y[c] = np.interp(tg, data.t_s, data.channels[c])
             if c in _MECH:
                 self.idx[c] = np.flatnonzero(mech_mask)
@@ -583,7 +583,7 @@ def _score(ms_nom: np.ndarray, ms_c: np.ndarray) -> float:
     return float((np.sum(ms_nom) - np.sum(ms_c)) / excess)
 
 
-def _design_start(run_rows, theta0, idx, params, cur_x, bounds, fixed_starts, n_points: int) -> np.ndarray:
+def _design_start(run_rows, theta0, idx, params, cur_x, bounds, fallback, n_points: int) -> np.ndarray:
     """Best of a space-filling sample as the second start of a joint fit (stage 2).
 
     Two interacting effects can each do almost nothing alone and explain the data together;
@@ -591,9 +591,9 @@ def _design_start(run_rows, theta0, idx, params, cur_x, bounds, fixed_starts, n_
     "first cause as fitted + second at its single fit" nor "+ second at nominal" lies in the
     joint optimum's basin.  So the joint box is sampled with a scrambled Sobol design (fixed
     seed, deterministic): the current causes' parameters over their nominal-to-fitted span
-    widened by 25 % each side, the new cause's over its bounds; the sample, plus the two fixed
-    starts, is evaluated in one batch and the row with the smallest RSS is returned (the
-    fixed ``fixed_starts[1]`` when it is best).  Multi-start with a space-filling design:
+    widened by 25 % each side, the new cause's over its bounds; the sample, plus ``fallback``
+    (the new cause at nominal), is evaluated in one batch and the row with the smallest RSS
+    is returned.  Multi-start with a space-filling design:
     Gyorgy & Kocsis 2011; Sobol sequences: scipy.stats.qmc.
     """
     from scipy.stats import qmc
@@ -609,13 +609,11 @@ def _design_start(run_rows, theta0, idx, params, cur_x, bounds, fixed_starts, n_
     box_hi = np.concatenate([np.minimum(b + pad, hi[:k]), hi[k:]])
     m = 1 << max(1, int(np.ceil(np.log2(n_points))))
     u = qmc.Sobol(d=len(params), scramble=True, seed=12345).random(m)[:n_points]
-    X = np.vstack([np.asarray(fixed_starts, float), box_lo + u * (box_hi - box_lo)])
+    X = np.vstack([np.asarray(fallback, float)[None], box_lo + u * (box_hi - box_lo)])
     Th = np.repeat(theta0[None], X.shape[0], axis=0)
     Th[:, idx] = X
     R = run_rows(Th)
-    rss = np.einsum("ij,ij->i", R, R)
-    rss[0] = np.inf          # the first fixed start is a start of its own already
-    return X[int(np.argmin(rss))].copy()
+    return X[int(np.argmin(np.einsum("ij,ij->i", R, R)))].copy()
 
 
 def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=None) -> Diagnosis:
@@ -800,18 +798,18 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
                     and not set(c.params) & set(cur_params)][:ds.max_pool]
             if not pool:
                 break
-            # two starts per candidate: its own single fit, and its nominal value (the current
-            # model itself, so that start can only improve on it); the lower RSS is kept.  A
-            # single fit biased by the first cause (e.g. at a bound) is a poor joint start.
+            # two starts per candidate, the lower RSS is kept: its own single fit, and the best
+            # of a Sobol design of the joint box that includes the candidate at nominal (the
+            # current model itself; with joint_design_points = 0 that row alone).  A single fit
+            # biased by the first cause (e.g. at a bound) is a poor joint start.
             jobs = []
             for c in pool:
                 params = cur_params + list(c.params)
-                x_nom = theta0[[col[p_] for p_ in c.params]]
-                starts = [np.concatenate([cur_x, c.x]), np.concatenate([cur_x, x_nom])]
+                x_nom = np.concatenate([cur_x, theta0[[col[p_] for p_ in c.params]]])
                 if ds.joint_design_points > 0:
-                    starts[1] = _design_start(run_rows, theta0, [col[p_] for p_ in params], params, cur_x,
-                                              bounds, starts, ds.joint_design_points)
-                for x0 in starts:
+                    x_nom = _design_start(run_rows, theta0, [col[p_] for p_ in params], params, cur_x,
+                                          bounds, x_nom, ds.joint_design_points)
+                for x0 in (np.concatenate([cur_x, c.x]), x_nom):
                     jobs.append(make_job(params, x0, cur_ms))
             res_all = run_jobs(run_rows, jobs)
             res2 = [min(res_all[2 * k], res_all[2 * k + 1], key=lambda fr: fr[0].rss) for k in range(len(pool))]
