@@ -87,6 +87,8 @@ class TcuNode(Node):
         self.latest_est_k = -10**9
         self.latest_est: ClutchTemps | None = None
         self.observer_absent = False
+        self._est_writers = 0
+        self._cmd_readers = 0
         self.pending = None                 # (k, meas, wall_s)
         self.last_k = -1
         self.last_meas = None
@@ -122,8 +124,11 @@ class TcuNode(Node):
             self._try_compute()
 
     def _on_estimate(self, surface):
+        ev = f"t_est_{surface}"
+
         def cb(data: bytes):
             ns, temp_k = M.temperature_from_cdr(data)
+            TR.event(ev, ns // self.dt_ns)
             d = self._est.setdefault(ns, {})
             d[surface] = temp_k
             if len(d) == len(T.SURFACES):
@@ -159,7 +164,25 @@ class TcuNode(Node):
             self.compute(k, meas, self._estimate_for(k))
 
     # -- timers ----------------------------------------------------------------------------
+    def _watch_observer_writers(self) -> None:
+        """Log each change of the DDS matches a restarted observer needs, seen from this node:
+        the observer's estimate writers matched to this node's readers (the fewest over the
+        surfaces) and the readers matched to this node's ``commands`` writer (plant, observer,
+        recorder).  The observer logs the other halves.  A killed observer's endpoints stay
+        matched until its DDS lease runs out, so a restart shows as an increase."""
+        n = min(sub.get_publisher_count() for sub in self.sub_est)
+        if n != self._est_writers:
+            word = "matched" if n > self._est_writers else "gone"
+            self._est_writers = n
+            self.get_logger().info(f"observer writers {word}: {n} per estimate topic")
+        n = self.pub_cmd.get_subscription_count()
+        if n != self._cmd_readers:
+            word = "matched" if n > self._cmd_readers else "gone"
+            self._cmd_readers = n
+            self.get_logger().info(f"command readers {word}: {n}")
+
     def on_lockstep_timer(self) -> None:
+        self._watch_observer_writers()
         now = time.monotonic()
         if self.pending is not None and now - self.pending[2] > self.graph.lockstep_timeout_s:
             self._observer_lost(self.pending[0])
@@ -177,6 +200,7 @@ class TcuNode(Node):
 
     def on_period(self) -> None:
         """Real time: one tick per control period; stale measurements -> safe state."""
+        self._watch_observer_writers()
         if self.last_meas is None or self.finished:
             return
         self.periods_without_meas += 1

@@ -77,10 +77,15 @@ class ThermalNode(Node):
             self.destroy_subscription(self.sub_meas)
             self.sub_meas = None
         if not self._matched:
-            n = self.pub_temp[T.temp_topic("observer", "interface", "mean")].get_subscription_count()
-            if n >= 2 and self.sub_cmd.get_publisher_count() >= 1:
+            # every estimate topic has its readers: the mean radius the TCU and the recorder,
+            # the others the recorder (checking one topic only let a restart resume while the
+            # TCU's cushion reader was still unmatched)
+            counts = {t: p.get_subscription_count() for t, p in self.pub_temp.items()}
+            ok = all(n >= (2 if t.endswith("_mean") else 1) for t, n in counts.items())
+            if ok and self.sub_cmd.get_publisher_count() >= 1:
                 self._matched = True
-                self.get_logger().info(f"observer matched: estimates have {n} subscribers, "
+                self.get_logger().info(f"observer matched: estimates have {min(counts.values())}-"
+                                       f"{max(counts.values())} subscribers, "
                                        f"commands {self.sub_cmd.get_publisher_count()} publisher(s)")
 
     def publish_estimate(self, k: int, radial: bool) -> None:

@@ -87,11 +87,16 @@ def test_real_time_mode_counts_missed_control_deadlines_and_jitter(plant_killed)
 @pytest.fixture(scope="module")
 def observer_restarted():
     """Lockstep: the observer is killed at 1.5 s; at 2.5 s simulated time is frozen (plant
-    SIGSTOPped) while a new observer process starts, then released: the new observer joins
-    on the next measurement.  (The TCU's plant watchdog is raised for the frozen wall time.)"""
+    SIGSTOPped) while a new observer process starts, then released once every DDS match the
+    new observer needs is in place: it joins on the first command it receives.  (The TCU's
+    plant watchdog is raised for the frozen wall time.)"""
     from clutch_analysis.bag import read_bag
 
     state = {"phase": "running"}
+    # the matches a restart needs, each logged when it grows: the observer's estimate writers
+    # at the TCU, the TCU's command readers (the observer's among them), and the observer's
+    # own view of both (its "observer matched" line)
+    tcu_lines = ("observer writers matched", "command readers matched")
 
     def on_progress(sim_s, ctl):
         if state["phase"] == "running" and sim_s >= 1.5:
@@ -99,10 +104,12 @@ def observer_restarted():
             state.update(phase="dead", killed_at=sim_s)
         elif state["phase"] == "dead" and sim_s >= 2.5:
             ctl.pause("plant_node")
+            state["before"] = [ctl.log_count("tcu_node", t) for t in tcu_lines]
             ctl.restart("thermal_node")
             state["phase"] = "restarting"
-        elif state["phase"] == "restarting" and ctl.log_count("thermal_node", "observer matched") >= 2:
-            ctl.resume("plant_node")          # the new observer's estimates have their readers
+        elif (state["phase"] == "restarting" and ctl.log_count("thermal_node", "observer matched") >= 2
+              and all(ctl.log_count("tcu_node", t) > n for t, n in zip(tcu_lines, state["before"]))):
+            ctl.resume("plant_node")          # every match of the new observer is in place
             state["phase"] = "resumed"
 
     res, bag = G.graph_run("observer_restarted", on_progress=on_progress,
@@ -132,9 +139,12 @@ def test_restarted_observer_rejoins_mid_manoeuvre(observer_restarted):
     assert 0 < t_join < data.series["t_s"][-1] * 1e9            # mid-manoeuvre
     # the TCU is back on the estimate (OK, not in fallback) after the rejoin
     after = [d for d in _diag(data, "tcu_node") if d[0] > t_join]
-    assert after and after[-1][2] == 0 and after[-1][4]["observer_fallback"] == "False"
     est = data.series["est_interface_mean_k"]
     k_join = int(round(t_join / data.control_period_ns))
+    story = (f"rejoined at step {k_join}; TCU after it: "
+             + "; ".join(f"{d[4].get('step')}: {d[3][:40]}" for d in after[:6])
+             + f"; estimates finite from the join on: {int(np.isfinite(est[k_join:]).sum())}/{est[k_join:].size}")
+    assert after and after[-1][2] == 0 and after[-1][4]["observer_fallback"] == "False", story
     assert np.isfinite(est[-1]) and n_total == 845
     assert np.all(np.isfinite(est[k_join:])) and np.isnan(est[k_join - 2])   # the gap, then estimates
 

@@ -87,7 +87,17 @@ def node_env(domain_id: int, base: Mapping[str, str] | None = None, *, localhost
     env.setdefault("HOME", home)
     env.setdefault("ROS_LOG_DIR", str(Path(home) / ".ros" / "log"))
     env["PYTHONUNBUFFERED"] = "1"
+    prof = fastdds_profiles_file()
+    if prof is not None:
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(prof))
     return env
+
+
+def fastdds_profiles_file() -> Path | None:
+    """``config/fastdds_profiles.xml`` (writer heartbeat period; see the file), if present."""
+    from clutch_plant.config import config_dir
+    p = config_dir() / "fastdds_profiles.xml"
+    return p if p.is_file() else None
 
 
 class NodeProcess:

@@ -251,7 +251,8 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
 
     lease = allocate_domain(domain_id)
     env = node_env(lease.domain_id)
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "HOME", "ROS_LOG_DIR")})
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "HOME", "ROS_LOG_DIR",
+                                           "FASTRTPS_DEFAULT_PROFILES_FILE") if k in env})
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="clutch_run_"))
     log_dir.mkdir(parents=True, exist_ok=True)
 
