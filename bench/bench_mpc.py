@@ -3,7 +3,8 @@
 Run: ``.venv/bin/python bench/bench_mpc.py [--engagements 5] [--scenario launch1]``
 
 1. Closed loop (plant + lumped thermal model), the controller's own per-step time
-   (reference sampling + linearisation + OSQP update + solve + Python overhead):
+   (reference sampling + linearisation + OSQP update + solve + Python overhead) over all
+   engagements (earlier versions of this bench counted the last engagement only):
    p50 / p99 / max wall clock, and thread CPU time (what the step costs, without the
    time the OS gave to other processes on a shared machine); iterations, fallbacks.
 2. The same run again (deterministic: fixed ``adaptive_rho_interval``) recording every
@@ -41,9 +42,28 @@ def _pct(a, p):
     return float(np.percentile(np.asarray(a), p)) if len(a) else float("nan")
 
 
+class _AllEngagements(MmpcController):
+    """MmpcController whose per-step times cover every engagement (``reset()``, called at
+    the start of each load cycle, clears the controller's own lists)."""
+
+    def collect(self):
+        """Move this engagement's figures into the ``all_*`` lists."""
+        if hasattr(self, "step_cpu_times_s"):          # not before the first reset()
+            self.all_step_times_s = getattr(self, "all_step_times_s", []) + self.bank.step_times_s
+            self.all_cpu_times_s = getattr(self, "all_cpu_times_s", []) + self.step_cpu_times_s
+            self.all_iters = getattr(self, "all_iters", []) + self.bank.iters
+            self.all_fallbacks = getattr(self, "all_fallbacks", 0) + self.bank.n_fallback
+
+    def reset(self):
+        self.collect()
+        super().reset()
+
+
 def closed_loop(sc, pp, n):
-    ctrl = MmpcController(sc, pp)
+    """Closed loop of ``n`` engagements; ``ctrl.all_*`` hold the figures of all of them."""
+    ctrl = _AllEngagements(sc, pp)
     res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), n)
+    ctrl.collect()
     return ctrl, res
 
 
@@ -153,8 +173,8 @@ def main(argv=None) -> int:
     runs = []
     for _ in range(max(1, args.repeat)):
         ctrl, res = closed_loop(sc, pp, args.engagements)
-        runs.append((np.array(ctrl.step_times_s) * 1e3, os.getloadavg()[0],
-                     np.array(ctrl.step_cpu_times_s) * 1e3))
+        runs.append((np.array(ctrl.all_step_times_s) * 1e3, os.getloadavg()[0],
+                     np.array(ctrl.all_cpu_times_s) * 1e3))
     bank = ctrl.bank
     print(f"\n[1] closed loop {args.scenario} x {args.engagements}: horizon N = {ctrl.N}, "
           f"dt = {ctrl.dt_s * 1e3:.0f} ms, {len(runs[0][0])} steps, {len(runs)} runs")
@@ -164,9 +184,9 @@ def main(argv=None) -> int:
               f"thread CPU p50 {_pct(cpu, 50):.3f} ms  p99 {_pct(cpu, 99):.3f} ms  (load {load:.2f})")
     st = runs[int(np.argsort([_pct(r[0], 99) for r in runs])[len(runs) // 2])][0]   # median run
     print(f"    median run: p50 {_pct(st, 50):.3f} ms  p99 {_pct(st, 99):.3f} ms")
-    it = np.array(bank.iters)
+    it = np.array(ctrl.all_iters)
     print(f"    OSQP iterations p50 {_pct(it, 50):.0f} p99 {_pct(it, 99):.0f} max {it.max()}; "
-          f"fallbacks {bank.n_fallback}; matrix updates "
+          f"fallbacks {ctrl.all_fallbacks}; matrix updates "
           + ", ".join(f"{k} {m.n_matrix_updates}" for k, m in bank.members.items()))
     for e in res.engagements:
         print(f"    engagement {e['engagement']}: slip {e['slip_time_s']:.2f} s, "

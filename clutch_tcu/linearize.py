@@ -111,6 +111,18 @@ def continuous_model(c: DrivelineConstants, op: OperatingPoint):
     return Ac, Bc, ec
 
 
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _eye(n: int) -> np.ndarray:
+    """Cached read-only identity matrix (used in expressions only, never written)."""
+    e = _EYES.get(n)
+    if e is None:
+        e = _EYES[n] = np.eye(n)
+        e.flags.writeable = False
+    return e
+
+
 _PADE6 = (1.0, 1.0 / 2, 5.0 / 44, 1.0 / 66, 1.0 / 792, 1.0 / 15840, 1.0 / 665280)
 
 
@@ -121,11 +133,11 @@ def expm_small(M: np.ndarray) -> np.ndarray:
     scaling to ``||M / 2^s||_inf <= 1/2`` the approximant's relative error is below
     ~1e-15; checked against :func:`scipy.linalg.expm` in the tests.  Fewer Python-level
     operations than scipy's general routine for the 7x7 matrices of :func:`discretise`."""
-    nrm = float(np.max(np.sum(np.abs(M), axis=1)))
+    nrm = float(np.abs(M).sum(axis=1).max())       # same reductions as np.max(np.sum(...))
     s = max(0, int(math.ceil(math.log2(nrm))) + 1) if nrm > 0.5 else 0
     A = M * (0.5 ** s)
     c = _PADE6
-    eye = np.eye(M.shape[0])
+    eye = _eye(M.shape[0])
     A2 = A @ A
     A4 = A2 @ A2
     A6 = A4 @ A2

@@ -50,7 +50,8 @@ from clutch_tcu.linearize import (NX, PHASE_LOCKED, PHASE_OPEN, PHASE_SLIP,
                                   continuous_model, discretise)
 from clutch_tcu.interface import ClutchTemps, TcuCommand, TcuMeasurement
 from clutch_tcu.qp import LinearMpc, OsqpSettings
-from clutch_tcu.references import clutch_speed_reference_values, engine_speed_reference_values, slip_ramp
+from clutch_tcu.references import (clutch_speed_reference_values, engine_speed_reference_values,
+                                   slip_ramp, smoothstep_values)
 from clutch_tcu.tcu_params import PhaseTuning, TcuParams
 
 __all__ = ["MEMBERS", "MEMBER_PHASE", "StageTargets", "BankResult", "MpcBank",
@@ -85,6 +86,16 @@ def road_load_nm(omega_clutch_rad_s: float, gear: int, plant_params, grade_rad: 
     ``v = omega_c r / i``, ``T_L = F r / i`` (the plant's road load, same parameters).
     """
     i = plant_params.gear_ratio(gear)
+    if isinstance(omega_clutch_rad_s, (int, float)):
+        # scalar fast path (the same float operations as the array path below)
+        if i <= 0.0:
+            return 0.0, 0.0
+        veh = plant_params.vehicle
+        r = veh.tyre_radius_m
+        v = float(omega_clutch_rad_s * r / i)
+        g = r / i
+        return (float(road_load_force_n(v, veh, grade_rad) * g),
+                float(road_load_slope_n_s_m(v, veh, grade_rad) * g * g))
     if i <= 0.0:
         z = 0.0 * np.asarray(omega_clutch_rad_s, float)
         return (0.0, 0.0) if np.ndim(z) == 0 else (z, z)
@@ -153,6 +164,12 @@ class MpcBank:
     (the observer's estimate); ``'ambient'`` always assumes the ambient temperature
     (the temperature-blind comparator); ``'conservative'`` assumes the configured high
     temperature (low friction) for running without an observer.
+
+    Per-step cost: the per-gear constants are cached, the reference/bound arrays handed
+    to :class:`~clutch_tcu.qp.LinearMpc` are preallocated and filled in place, and the
+    smoothed reference rates are computed only where the member's model uses them; the
+    numbers are those of the plain formulas (``bench/bench_mpc_equivalence.py``,
+    ``test/test_mpc_speed_equivalence.py``).
     """
 
     def __init__(self, plant_params, tcu_params: TcuParams, *, temperature_model: str = "estimate",
@@ -186,6 +203,21 @@ class MpcBank:
                          check_termination=tcu_params.osqp.check_termination)
         self.members: dict[str, LinearMpc] = {}
         self._cache: dict[str, tuple] = {}
+        # per-step work that does not depend on the state: per-gear constants, buffers
+        self._const_cache: dict[int, DrivelineConstants] = {}
+        self._load_cache: dict[int, tuple] = {}
+        self._ker_cache: dict[int, np.ndarray] = {}
+        N = self.N
+        self._pad = np.empty(0)
+        self._stage = np.arange(N, dtype=float)            # x of the y* interpolation
+        self._knots = np.array([0, N // 2, N - 1], dtype=float)
+        self._x_ref = np.empty((N, NX))
+        self._u_ref = np.empty((N, 2))
+        self._u_lo = np.zeros((N, 2))                      # column 0: stroke >= 0
+        self._u_hi = np.empty((N, 2))
+        self._u_hi[:, 0] = self.stroke_m
+        self._soft_lo = np.full((N, 1), self.idle_lo)
+        self._soft_hi = np.full((N, 1), np.inf)
         const = driveline_constants(plant_params, 1, self.dt_s)
         for name in MEMBERS:
             tune = getattr(tcu_params.phases, name)
@@ -226,6 +258,41 @@ class MpcBank:
             return m.conservative_cushion_temp_k, m.conservative_facing_temp_k
         return temps.cushion_temp_k, temps.facing_temp_k
 
+    def constants(self, gear: int) -> DrivelineConstants:
+        """:func:`driveline_constants` of ``gear`` (cached: plant parameters are fixed)."""
+        c = self._const_cache.get(gear)
+        if c is None:
+            c = self._const_cache[gear] = driveline_constants(self.pp, gear, self.dt_s)
+        return c
+
+    def _load_torques(self, omega_clutch_rad_s: np.ndarray, gear: int) -> np.ndarray:
+        """``road_load_nm(omega, gear, pp, grade)[0]`` for an array (the same operations,
+        without the slope that the caller does not use)."""
+        k = self._load_cache.get(gear)
+        if k is None:
+            k = self._load_cache[gear] = (self.pp.gear_ratio(gear), self.pp.vehicle.tyre_radius_m)
+        i, r = k
+        if i <= 0.0:
+            return road_load_nm(omega_clutch_rad_s, gear, self.pp, self.grade_rad)[0]
+        return road_load_force_n(omega_clutch_rad_s * r / i, self.pp.vehicle, self.grade_rad) * (r / i)
+
+    def _smoothed_rate(self, w_ref: np.ndarray, dt: float, w: int) -> np.ndarray:
+        """``diff(w_ref) / dt`` smoothed by a ``w``-step moving average, the last value
+        held beyond the horizon (``np.convolve`` of the padded rates with ``ones(w) / w``)."""
+        d = (w_ref[1:] - w_ref[:-1]) / dt          # np.diff
+        if w <= 1:
+            return d
+        ker = self._ker_cache.get(w)
+        if ker is None:
+            ker = self._ker_cache[w] = np.ones(w) / w
+        n = d.shape[0]
+        pad = self._pad
+        if pad.shape[0] != n + w - 1:
+            pad = self._pad = np.empty(n + w - 1)
+        pad[:n] = d
+        pad[n:] = d[-1]
+        return np.convolve(pad, ker, "valid")
+
     def torque_limits(self, omega_engine_rad_s):
         """Drag and full-load engine torque at the given speed(s) [N m]."""
         w = np.asarray(omega_engine_rad_s, float)
@@ -246,13 +313,18 @@ class MpcBank:
         c = self._cache.get(member)
         tol = self.tp.model.relinearise_rel_tol
         if c is not None and tol > 0.0:
-            Ac0, Bc0, G0 = c
-            if (np.all(np.abs(Ac - Ac0) <= tol * np.abs(Ac0) + 1e-12)
-                    and np.all(np.abs(Bc - Bc0) <= tol * np.abs(Bc0) + 1e-12)):
-                mpc.set_affine(G0 @ (ec + (Ac - Ac0) @ x_op + (Bc - Bc0) @ u_op))
-                return
+            Ac0, Bc0, G0, tol0, limA, limB = c      # lim = tol |M_kept| + 1e-12
+            if tol0 != tol:                         # tolerance changed at run time
+                limA, limB = tol * np.abs(Ac0) + 1e-12, tol * np.abs(Bc0) + 1e-12
+                self._cache[member] = (Ac0, Bc0, G0, tol, limA, limB)
+            dA = Ac - Ac0
+            if (np.abs(dA) <= limA).all():
+                dB = Bc - Bc0
+                if (np.abs(dB) <= limB).all():
+                    mpc.set_affine(G0 @ (ec + dA @ x_op + dB @ u_op))
+                    return
         A, B, G = discretise(Ac, Bc, self.dt_s, self.x_scale, self.u_scale)
-        self._cache[member] = (Ac, Bc, G)
+        self._cache[member] = (Ac, Bc, G, tol, tol * np.abs(Ac) + 1e-12, tol * np.abs(Bc) + 1e-12)
         mpc.set_model(A, B, G @ ec)
 
     # ------------------------------------------------------------------ step
@@ -267,32 +339,28 @@ class MpcBank:
         x0 = np.asarray(x0, float)
         we_ref = np.asarray(tg.omega_engine_ref_rad_s, float)
         wc_ref = np.asarray(tg.omega_clutch_ref_rad_s, float)
-        const = driveline_constants(pp, tg.gear, dt)
+        const = self.constants(tg.gear)
         Je, Jd = const.engine_inertia_kg_m2, const.driveline_inertia_kg_m2
-        # reference accelerations, smoothed over a short window
+        # reference accelerations, smoothed over a short window (computed where used:
+        # the locked model needs neither, the open one only the engine's)
         w = mp.accel_window_steps
-        dwe = np.diff(we_ref) / dt
-        dwc = np.diff(wc_ref) / dt
-        if w > 1:
-            ker = np.ones(w) / w
-            dwe = np.convolve(np.concatenate([dwe, np.repeat(dwe[-1], w - 1)]), ker, "valid")
-            dwc = np.convolve(np.concatenate([dwc, np.repeat(dwc[-1], w - 1)]), ker, "valid")
         load, dload = road_load_nm(float(x0[1]), tg.gear, pp, self.grade_rad)
         clutch = self.clutch
         y_kiss = clutch.lever * clutch.kiss(cs)
         if phase == PHASE_SLIP:
             # clutch torque the references need, per stage, and its bearing position
-            loads = road_load_nm(wc_ref[1:], tg.gear, pp, self.grade_rad)[0]
+            loads = self._load_torques(wc_ref[1:], tg.gear)
+            dwe = self._smoothed_rate(we_ref, dt, w)
+            dwc = self._smoothed_rate(wc_ref, dt, w)
             tc_ref = np.maximum(Jd * dwc + loads, 0.0)
             slip_now = float(x0[0] - x0[1])
-            slip_ref = we_ref[1:] - wc_ref[1:]
             # eq. (3) inverse at the first, middle and last stage, interpolated between
             # (the torque reference is smooth over 0.2 s)
-            kk = np.array([0, N // 2, N - 1])
             yk = [clutch.position_for_torque(float(tc_ref[k]), cs, cm,
-                                             max(abs(float(slip_ref[k])), mp.min_slip_rad_s))
-                  for k in kk]
-            y_ref = np.interp(np.arange(N), kk, yk)
+                                             max(abs(float(we_ref[k + 1] - wc_ref[k + 1])),
+                                                 mp.min_slip_rad_s))
+                  for k in (0, N // 2, N - 1)]
+            y_ref = np.interp(self._stage, self._knots, yk)
             te_ref = Je * dwe + tc_ref
             s_lin = slip_now if abs(slip_now) >= mp.min_slip_rad_s else math.copysign(
                 mp.min_slip_rad_s, slip_now if slip_now != 0.0 else 1.0)
@@ -319,7 +387,7 @@ class MpcBank:
                                     load_nm=load, dload_domega_nm_s=dload,
                                     omega_c_rad_s=float(x0[1]))
             else:   # open: disc follows the synchroniser, clutch torque ~ 0
-                te_ref = Je * dwe
+                te_ref = Je * self._smoothed_rate(we_ref, dt, w)
                 if tg.engine_torque_target_nm is not None:
                     te_ref = np.full(N, tg.engine_torque_target_nm)
                 dw = tg.omega_clutch_target_rad_s - float(x0[1])
@@ -340,21 +408,25 @@ class MpcBank:
         w_lim = np.maximum(we_ref[:N], 0.0)
         w_lim[0] = max(float(x0[0]), 0.0)
         tlo, thi = self.torque_limits(w_lim)
-        u_lo = np.column_stack([np.zeros(N), tlo])
-        u_hi = np.column_stack([np.full(N, self.stroke_m), thi])
-        y_ref = np.clip(y_ref, 0.0, self.stroke_m)
-        te_ref = np.clip(te_ref, tlo, thi)
-        x_ref = np.column_stack([we_ref[1:], wc_ref[1:], y_ref, te_ref])
-        u_ref = np.column_stack([y_ref, te_ref])
+        # preallocated (N, 4) / (N, 2) arrays, filled column by column (LinearMpc copies them)
+        u_lo, u_hi, x_ref, u_ref = self._u_lo, self._u_hi, self._x_ref, self._u_ref
+        u_lo[:, 1] = tlo
+        u_hi[:, 1] = thi
+        y_ref = y_ref.clip(0.0, self.stroke_m)     # ndarray.clip: what np.clip calls
+        te_ref = te_ref.clip(tlo, thi)
+        x_ref[:, 0] = we_ref[1:]
+        x_ref[:, 1] = wc_ref[1:]
+        x_ref[:, 2] = u_ref[:, 0] = y_ref
+        x_ref[:, 3] = u_ref[:, 1] = te_ref
         u_prev = self.u_prev if self.u_prev is not None else np.array([x0[2], x0[3]])
         prev = self.members[self.member] if self.member is not None else None
         sol = mpc.solve(x0, x_ref, u_ref, u_prev, u_lo, u_hi, self.du_lo, self.du_hi,
-                        soft_lo=np.full((N, 1), self.idle_lo), soft_hi=np.full((N, 1), np.inf),
+                        soft_lo=self._soft_lo, soft_hi=self._soft_hi,
                         warm_from=prev if prev is not mpc else None)
         up_clipped = np.minimum(np.maximum(u_prev, u_lo[0]), u_hi[0])
         if sol.ok:
             u = sol.u0
-            self._plan_u, self._plan_x = sol.u_plan.copy(), sol.x_plan.copy()
+            self._plan_u, self._plan_x = sol.u_plan, sol.x_plan    # fresh arrays of this solve
         else:
             self.n_fallback += 1
             if self._plan_u is not None and len(self._plan_u) > 1:
@@ -413,6 +485,7 @@ class MmpcController:
         self.N = self.tp.horizon
         self.clutch = self.bank.clutch
         self._k = np.arange(self.N + 1) * self.dt_s
+        self._ramp_lead = (None, 0.0)       # (key, _ramp(accel_lead_s, accel)) cache
         self.reset()
 
     # ------------------------------------------------------------------ public
@@ -473,7 +546,7 @@ class MmpcController:
         return self.pp.gear_ratio(gear)
 
     def _j_tot(self, gear: int) -> float:
-        c = driveline_constants(self.pp, gear, self.dt_s)
+        c = self.bank.constants(gear)
         return c.engine_inertia_kg_m2 + c.driveline_inertia_kg_m2
 
     def _set_mode(self, mode: str, tau: float) -> None:
@@ -490,8 +563,13 @@ class MmpcController:
         a smooth onset (h = smoothstep, T_b = ``scheduler.accel_blend_s``), 0 for t < 0."""
         t = np.maximum(np.asarray(t_s, float), 0.0)
         tb = self.tp.scheduler.accel_blend_s
+        blend = t < tb
+        if not blend.any():                   # past the onset everywhere: one branch only
+            return accel * (t - 0.5 * tb)
         u = np.minimum(t / tb, 1.0)
-        return accel * np.where(t < tb, tb * (u ** 3 - 0.5 * u ** 4), t - 0.5 * tb)
+        if blend.all():
+            return accel * (tb * (u ** 3 - 0.5 * u ** 4))
+        return accel * np.where(blend, tb * (u ** 3 - 0.5 * u ** 4), t - 0.5 * tb)
 
     def _launch_refs(self, tau: float):
         """Scenario references (:mod:`clutch_tcu.references`) over the horizon, with the
@@ -502,7 +580,9 @@ class MmpcController:
         sc = self.scenario
         ts = tau + self._k
         we = engine_speed_reference_values(sc.engine_ref, ts)
-        wc = clutch_speed_reference_values(sc, ts)
+        # = clutch_speed_reference_values(sc, ts), reusing the engine values
+        t0, t1 = sc.launch.clutch_ref_start_s, sc.launch.lock_s
+        wc = we * smoothstep_values((ts - t0) / (t1 - t0))
         g = self._ramp(ts - (sc.launch.lock_s - self.tp.scheduler.accel_lead_s),
                        sc.engaged.accel_rad_s2)
         return we + g, wc + g
@@ -515,16 +595,21 @@ class MmpcController:
             return np.full(self.N + 1, self.hold_speed)     # after the up-shift: hold
         lead = self.tp.scheduler.accel_lead_s
         accel = sc.engaged.accel_rad_s2
-        g = self._ramp(dt_lock + self._k + lead, accel) - self._ramp(lead, accel)
+        key = (lead, accel, self.tp.scheduler.accel_blend_s)
+        if self._ramp_lead[0] != key:               # constant offset, once per scenario
+            self._ramp_lead = (key, self._ramp(lead, accel))
+        g = self._ramp(dt_lock + self._k + lead, accel) - self._ramp_lead[1]
         return np.minimum(self.hold_speed + g, top)
 
     # ------------------------------------------------------------------ step
     def step(self, meas: TcuMeasurement, temps: ClutchTemps) -> TcuCommand:
         t_start = time.perf_counter()
         c_start = time.thread_time()
-        vals = (meas.t_s, meas.omega_engine_rad_s, meas.omega_clutch_rad_s, meas.actuator_pos_m,
-                meas.engine_torque_nm, temps.facing_temp_k, temps.cushion_temp_k)
-        if not all(math.isfinite(v) for v in vals):
+        isfinite = math.isfinite
+        if not (isfinite(meas.t_s) and isfinite(meas.omega_engine_rad_s)
+                and isfinite(meas.omega_clutch_rad_s) and isfinite(meas.actuator_pos_m)
+                and isfinite(meas.engine_torque_nm) and isfinite(temps.facing_temp_k)
+                and isfinite(temps.cushion_temp_k)):
             # a broken measurement or temperature: no model step, hold the clutch open
             cmd = self.safe_command(meas)
             self.last_step_time_s = time.perf_counter() - t_start
@@ -632,7 +717,7 @@ class MmpcController:
             dsr = np.array([r[1] for r in ramp])
             h = np.minimum(1.0, t_rel / sc.upshift.reengage_s)
             load, _ = road_load_nm(wc, self.gear, self.pp, sc.road_grade_rad)
-            c = driveline_constants(self.pp, self.gear, self.dt_s)
+            c = self.bank.constants(self.gear)
             je, jd = c.engine_inertia_kg_m2, c.driveline_inertia_kg_m2
             tc = (h * self.drive_torque - je * dsr + je * load / jd) / (1.0 + je / jd)
             wc_ref = wc + np.concatenate([[0.0], np.cumsum((tc[:-1] - load) / jd * self.dt_s)])

@@ -47,6 +47,13 @@ Implementation:
   applies the shifted previous plan.
 * :meth:`LinearMpc.condensed` returns the same QP with the states eliminated (dense
   ``H``, ``f``, inequality rows), for the peer solver DAQP and for high-accuracy checks.
+
+Per-step cost (the OSQP solve is ~0.1 ms, the Python around it must stay small): the
+vectors are written in place into preallocated arrays, and the solver is driven through
+the osqp 1.x extension object (``OSQP._solver``) when it is there: the Python wrapper's
+``update()`` clamps ``l``/``u`` to ``+-OSQP_INFTY`` (done here the same way) and keeps a
+derivative cache, its ``solve()`` copies every info field into a namespace; together
+~15 us per step that the MPC does not need.  Same calls into OSQP, same numbers.
 """
 
 from __future__ import annotations
@@ -224,6 +231,8 @@ class LinearMpc:
         inv = np.empty_like(self._perm)
         inv[self._perm] = np.arange(self._perm.size)
         self._ab_csc = inv[self._ab_slots]             # CSC data positions of the A/B entries
+        # the same positions per stage k: row k <- the row-major [A_s | B_s] block
+        self._ab_csc_k = self._ab_csc.reshape(N, nx * (nx + nu))
         self._Acsc = marker.copy()
         self._Acsc.data = self._coo_vals[self._perm]
 
@@ -244,6 +253,14 @@ class LinearMpc:
         self._solver = osqp.OSQP()
         self._solver.setup(self._P, self._q, self._Acsc, self._l, self._u,
                            **settings.as_kwargs())
+        # the extension solver behind osqp.OSQP (osqp 1.x); None: use the public API
+        ext = getattr(self._solver, "_solver", None)
+        self._ext = ext if ext is not None and hasattr(ext, "update_data_vec") else None
+        self._osqp_inf = float(osqp.constant("OSQP_INFTY"))
+        self._l_osqp = np.empty(self.m)      # l, u clamped to +-OSQP_INFTY (as OSQP.update)
+        self._u_osqp = np.empty(self.m)
+        self._x_warm = np.empty(self.n)      # shifted warm start buffers
+        self._y_warm = np.empty(self.m)
         self.last_solution: MpcSolution | None = None
 
     # ------------------------------------------------------------------ model
@@ -259,18 +276,20 @@ class LinearMpc:
         self.n_matrix_updates += 1
         self._As, self._Bs = As, Bs
         self.A, self.B = A, B
-        self._Acsc.data[self._ab_csc] = np.tile(block, self.N)
+        self._Acsc.data[self._ab_csc_k] = block            # = np.tile(block, N) at _ab_csc
         if not _setup:
-            self._solver.update(Ax=self._Acsc.data)
+            if self._ext is not None:
+                self._ext.update_data_mat(P_x=None, P_i=None, A_x=self._Acsc.data, A_i=None)
+            else:
+                self._solver.update(Ax=self._Acsc.data)
 
     def set_affine(self, e) -> None:
         """Replace only the affine term ``e`` of the model (a vector: no refactorisation)."""
         e = np.asarray(e, float).reshape(self.nx)
         self.e = e
         self._es = e / self.dx
-        r0, r1 = self._row_dyn, self._row_box
-        self._l[r0:r1] = np.tile(-self._es, self.N)
-        self._u[r0:r1] = self._l[r0:r1]
+        self._v_ldyn[...] = -self._es         # every stage (= np.tile(-e_s, N))
+        self._v_udyn[...] = self._v_ldyn
 
     # ------------------------------------------------------------------ solve
     def _shift_indices(self) -> None:
@@ -301,6 +320,9 @@ class LinearMpc:
         """Reshaped views of the q/l/u segments the per-step update writes into."""
         nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
         q, l, u = self._q, self._l, self._u
+        self._v_lx0, self._v_ux0 = l[:nx], u[:nx]
+        self._v_ldyn = l[self._row_dyn:self._row_box].reshape(N, nx)
+        self._v_udyn = u[self._row_dyn:self._row_box].reshape(N, nx)
         self._v_qx = q[nx:self.n_x].reshape(N, nx)
         self._v_qu = q[self._iu:self._is].reshape(N, nu)
         self._v_lbox = l[self._row_box:self._row_rate].reshape(N, nu)
@@ -323,28 +345,26 @@ class LinearMpc:
         xr = (x_ref if x_ref.shape == (N, nx) else np.broadcast_to(x_ref, (N, nx))) * idx
         u_ref = np.asarray(u_ref, float)
         vr = (u_ref if u_ref.shape == (N, nu) else np.broadcast_to(u_ref, (N, nu))) * idu
-        ulo = np.asarray(u_lo, float) * idu
-        uhi = np.asarray(u_hi, float) * idu
-        ulo0 = ulo[0] if ulo.ndim == 2 else ulo
-        uhi0 = uhi[0] if uhi.ndim == 2 else uhi
-        up = np.minimum(np.maximum(np.asarray(u_prev, float) * idu, ulo0), uhi0)
+        # products written straight into the l/u views (ufunc out=, broadcast over stages)
+        mul = np.multiply
+        lbox, ubox = self._v_lbox, self._v_ubox
+        mul(u_lo, idu, out=lbox)
+        mul(u_hi, idu, out=ubox)
+        up = np.minimum(np.maximum(np.asarray(u_prev, float) * idu, lbox[0]), ubox[0])
         # state tracking: -Q r_k (k = 1..N-1), -P_N r_N; input tracking -R v_k; rate -S u_prev
         np.matmul(xr, self._mQsT, out=self._v_qx)
         self._v_qx[-1] = self._mPNs @ xr[-1]
         np.matmul(vr, self._mRsT, out=self._v_qu)
         self._v_qu[0] -= self._Ss @ up
-        x0s = np.asarray(x0, float) * idx
-        self._l[:nx] = x0s
-        self._u[:nx] = x0s
-        self._v_lbox[...] = ulo
-        self._v_ubox[...] = uhi
-        self._v_lrate[...] = np.asarray(du_lo, float) * idu
-        self._v_urate[...] = np.asarray(du_hi, float) * idu
+        mul(x0, idx, out=self._v_lx0)
+        self._v_ux0[...] = self._v_lx0
+        mul(du_lo, idu, out=self._v_lrate)
+        mul(du_hi, idu, out=self._v_urate)
         self._v_lrate[0] += up
         self._v_urate[0] += up
         if ns:
-            self._v_lsoft[...] = np.asarray(soft_lo, float) * self._ids
-            self._v_usoft[...] = np.asarray(soft_hi, float) * self._ids
+            mul(soft_lo, self._ids, out=self._v_lsoft)
+            mul(soft_hi, self._ids, out=self._v_usoft)
         return up
 
     def solve(self, x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi,
@@ -366,25 +386,39 @@ class LinearMpc:
         if soft_hi is None:
             soft_hi = _INF
         up = self._fill(x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi, soft_lo, soft_hi)
-        s = self._solver
-        s.update(q=self._q, l=self._l, u=self._u)
+        s = self._ext if self._ext is not None else self._solver
+        if self._ext is not None:
+            # what OSQP.update(q=, l=, u=) passes to the extension
+            np.maximum(self._l, -self._osqp_inf, out=self._l_osqp)
+            np.minimum(self._u, self._osqp_inf, out=self._u_osqp)
+            s.update_data_vec(q=self._q, l=self._l_osqp, u=self._u_osqp)
+        else:
+            s.update(q=self._q, l=self._l, u=self._u)
         src = warm_from if warm_from is not None else self
         if src._z_last is not None and src.n == self.n and src.m == self.m:
-            s.warm_start(x=src._z_last[self._zshift], y=src._y_last[self._yshift])
+            s.warm_start(np.take(src._z_last, self._zshift, out=self._x_warm),
+                         np.take(src._y_last, self._yshift, out=self._y_warm))
         else:
             z = np.zeros(self.n)
             z[:self.n_x] = np.tile(self._l[:self.nx], self.N + 1)
             z[self._iu:self._is] = np.tile(up, self.N)
-            s.warm_start(x=z, y=np.zeros(self.m))
-        res = s.solve(raise_error=False)
-        ok = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
-        if np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.y)):
+            s.warm_start(z, np.zeros(self.m))
+        if self._ext is not None:
+            s.solve()
+            info = s.info
+            x, y = s.solution.x, s.solution.y          # copies
+        else:
+            res = s.solve(raise_error=False)
+            info, x, y = res.info, res.x, res.y
+        ok = info.status_val == osqp.SolverStatus.OSQP_SOLVED
+        x_finite = bool(np.isfinite(x).all())
+        if x_finite and np.isfinite(y).all():
             # even an unfinished iterate is a better next start than the hold guess
-            self._z_last, self._y_last = res.x, res.y
+            self._z_last, self._y_last = x, y
         else:
             self._z_last = self._y_last = None
-        sol = self._unpack(res.x, ok, res.info.status, int(res.info.iter),
-                           float(res.info.run_time), 0.0)
+        sol = self._unpack(x, ok, info.status, int(info.iter), float(info.run_time), 0.0,
+                           finite=x_finite)
         # the applied input satisfies the hard rows exactly: project u0 (an ADMM iterate
         # meets them only to eps) onto [u_lo, u_hi] and [u_prev + du_lo, u_prev + du_hi]
         sol.u0 = self.project_first_input(sol.u0, up * self.du, u_lo, u_hi, du_lo, du_hi)
@@ -392,17 +426,24 @@ class LinearMpc:
         self.last_solution = sol
         return sol
 
+    def _first_row(self, a):
+        """Row 0 of ``a`` broadcast to (N, nu) (no broadcast for a float (N, nu) array)."""
+        if type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (self.N, self.nu):
+            return a[0]
+        return np.broadcast_to(np.asarray(a, float), (self.N, self.nu))[0]
+
     def project_first_input(self, u0, u_prev_clipped, u_lo, u_hi, du_lo, du_hi) -> np.ndarray:
         """Clip ``u0`` into the intersection of the first box and the rate interval."""
-        lo0 = np.broadcast_to(np.asarray(u_lo, float), (self.N, self.nu))[0]
-        hi0 = np.broadcast_to(np.asarray(u_hi, float), (self.N, self.nu))[0]
-        lo = np.maximum(lo0, u_prev_clipped + np.asarray(du_lo, float))
-        hi = np.minimum(hi0, u_prev_clipped + np.asarray(du_hi, float))
+        lo = np.maximum(self._first_row(u_lo), u_prev_clipped + np.asarray(du_lo, float))
+        hi = np.minimum(self._first_row(u_hi), u_prev_clipped + np.asarray(du_hi, float))
         return np.minimum(np.maximum(u0, lo), hi)
 
-    def _unpack(self, z, ok, status, iters, run_time, wall) -> MpcSolution:
+    def _unpack(self, z, ok, status, iters, run_time, wall, finite=None) -> MpcSolution:
+        """``finite``: whether ``z`` is all finite, if the caller checked it already."""
         nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
-        if z is None or not np.all(np.isfinite(z)):
+        if finite is None:
+            finite = z is not None and bool(np.isfinite(z).all())
+        if not finite:
             z = np.full(self.n, np.nan)
             ok = False
         xp = z[:self.n_x].reshape(N + 1, nx) * self.dx

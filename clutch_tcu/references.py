@@ -19,7 +19,7 @@ import bisect
 import numpy as np
 
 __all__ = ["smoothstep", "engine_speed_reference", "clutch_speed_reference", "slip_ramp",
-           "engine_speed_reference_values", "clutch_speed_reference_values"]
+           "engine_speed_reference_values", "clutch_speed_reference_values", "smoothstep_values"]
 
 
 def smoothstep(u: float) -> tuple[float, float]:
@@ -53,11 +53,13 @@ def clutch_speed_reference(scenario, t_s: float) -> tuple[float, float]:
     return we * h, dwe * h + we * dh / (t1 - t0)
 
 
-def _smoothstep_values(u: np.ndarray) -> np.ndarray:
-    """h(u) of :func:`smoothstep` for an array (same operations, so bit-identical values)."""
-    u = np.asarray(u, float)
-    h = u * u * (3.0 - 2.0 * u)
-    return np.where(u <= 0.0, 0.0, np.where(u >= 1.0, 1.0, h))
+def smoothstep_values(u: np.ndarray) -> np.ndarray:
+    """h(u) of :func:`smoothstep` for an array (same operations, so bit-identical values).
+
+    ``u`` is clipped to [0, 1] first: h(0) = 0 and h(1) = 1 exactly in floating point
+    (``0*0*3``, ``1*1*1``), so this equals :func:`smoothstep`'s branches (NaN stays NaN)."""
+    u = np.minimum(np.maximum(np.asarray(u, float), 0.0), 1.0)
+    return u * u * (3.0 - 2.0 * u)
 
 
 def engine_speed_reference_values(spec, t_s: np.ndarray) -> np.ndarray:
@@ -66,9 +68,10 @@ def engine_speed_reference_values(spec, t_s: np.ndarray) -> np.ndarray:
     t = np.asarray(t_s, float)
     ts = np.asarray(spec.knot_t_s, float)
     ws = np.asarray(spec.knot_speed_rad_s, float)
-    i = np.clip(np.searchsorted(ts, t, side="right"), 1, len(ts) - 1)
+    # integer clip to [1, len - 1] (np.minimum/np.maximum: much cheaper than np.clip here)
+    i = np.minimum(np.maximum(np.searchsorted(ts, t, side="right"), 1), len(ts) - 1)
     t0, t1 = ts[i - 1], ts[i]
-    h = _smoothstep_values((t - t0) / (t1 - t0))
+    h = smoothstep_values((t - t0) / (t1 - t0))
     w = ws[i - 1] + (ws[i] - ws[i - 1]) * h
     return np.where(t >= ts[-1], ws[-1], np.where(t <= 0.0, ws[0], w))
 
@@ -77,7 +80,7 @@ def clutch_speed_reference_values(scenario, t_s: np.ndarray) -> np.ndarray:
     """omega_c_ref [rad/s] of :func:`clutch_speed_reference` at every time of ``t_s``."""
     t0, t1 = scenario.launch.clutch_ref_start_s, scenario.launch.lock_s
     t = np.asarray(t_s, float)
-    return engine_speed_reference_values(scenario.engine_ref, t) * _smoothstep_values((t - t0) / (t1 - t0))
+    return engine_speed_reference_values(scenario.engine_ref, t) * smoothstep_values((t - t0) / (t1 - t0))
 
 
 def slip_ramp(slip0_rad_s: float, t_s: float, duration_s: float) -> tuple[float, float]:
