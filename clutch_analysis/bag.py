@@ -177,12 +177,26 @@ def bag_series(tables: dict, dt_ns: int, radial_every: int = 1) -> dict:
     mode = col(T.COMMANDS, "mode", "position", -dt_ns)
     s["command_received"] = np.isfinite(mode)
     s["mode"] = np.nan_to_num(mode, nan=-1).round().astype(int)
+    # mean radius: every step from truth/clutch_state (set above) and observer/estimate; the
+    # other radii from the Temperature topics (every radial_every steps).  Bags of the
+    # earlier layout carried the mean radius every step on the Temperature topics instead.
+    for surf in T.SURFACES:
+        s[f"est_{surf}_mean_k"] = col(T.OBSERVER_ESTIMATE, f"{surf}_mean_k", "position")
     for side, prefix in (("truth", ""), ("observer", "est_")):
+        per_step = T.TRUTH_CLUTCH_STATE if side == "truth" else T.OBSERVER_ESTIMATE
         for surf in T.SURFACES:
             for rad in T.RADII:
-                s[f"{prefix}{surf}_{rad}_k"] = _temps_on_grid(tables.get(T.temp_topic(side, surf, rad), {}), stamps,
-                                                             dt_ns, exact=(rad == "mean"), every=radial_every)
+                key = f"{prefix}{surf}_{rad}_k"
+                if rad == "mean" and per_step in tables and _has_row(tables[per_step], f"{surf}_mean_k"):
+                    continue
+                s[key] = _temps_on_grid(tables.get(T.temp_topic(side, surf, rad), {}), stamps,
+                                        dt_ns, exact=(rad == "mean"), every=radial_every)
     return s
+
+
+def _has_row(tab: dict, row: str) -> bool:
+    m = next(iter(tab.values()), None)
+    return m is not None and row in m.name
 
 
 def _temps_on_grid(tab: dict, stamps: np.ndarray, dt_ns: int, exact: bool, every: int) -> np.ndarray:

@@ -123,9 +123,11 @@ class PlantNode(Node):
         ns = s.stamp_ns
         self.pub_drive.publish(M.truth_driveline_msg(s.out, ns, raw=True))
         self.pub_state.publish(M.truth_clutch_state_msg(s, ns, self.missed_deadlines, raw=True))
-        radial = (s.k + 1) % self.graph.radial_every_steps == 0 or self.core.done
-        for topic, msg in M.thermal_msgs(s.thermal, ns, "truth", radial, raw=True):
-            self.pub_temp[topic].publish(msg)
+        # the mean radius is in truth/clutch_state every step; the Temperature topics (three
+        # radii) every radial_every_steps and at the end (topics module docstring)
+        if (s.k + 1) % self.graph.radial_every_steps == 0 or self.core.done:
+            for topic, msg in M.thermal_msgs(s.thermal, ns, "truth", raw=True):
+                self.pub_temp[topic].publish(msg)
 
     def publish_diagnostics(self, level="ok", message="running") -> None:
         core = self.core

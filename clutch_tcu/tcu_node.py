@@ -3,8 +3,8 @@
 message -> :class:`TcuMeasurement` / :class:`ClutchTemps` -> :class:`clutch_tcu.ros.cores.TcuCore`
 ``.step`` (controller + supervision) -> ``commands`` message.  No physics here.
 
-Subscribes ``measurements`` and the observer's ``observer/interface_temp_mean`` and
-``observer/cushion_temp_mean``; publishes ``commands`` (actuator and engine torque
+Subscribes ``measurements`` and the observer's ``observer/estimate`` (mean-radius interface
+and cushion-side temperatures in one message); publishes ``commands`` (actuator and engine torque
 commands, its clutch torque estimate and the slip it measured), ``diagnostics`` and
 ``timing``.
 
@@ -12,7 +12,9 @@ commands, its clutch torque estimate and the slip it measured), ``diagnostics`` 
   in.  If the estimate does not come within ``graph.lockstep_timeout_s`` (wall), the
   observer is declared lost and the TCU falls back to conservative friction
   (``graph.fallback_*``; the mMPC's ``'conservative'`` temperature model) and says so on
-  ``diagnostics`` (WARN) until estimates are back.
+  ``diagnostics`` (WARN) until estimates are back.  Meanwhile it does not wait for them,
+  except for ``graph.observer_rejoin_waits`` steps after the observer's writers reappear
+  (a restart), so the new observer catches the next command.
 * Real time: command ``k`` is computed on measurement ``k`` with the newest estimate not
   older than ``graph.observer_stale_periods``.  A control-period timer counts periods
   without a new measurement; at ``graph.stale_measurement_periods`` the TCU commands the
@@ -72,10 +74,8 @@ class TcuNode(Node):
         # raw subscriptions: the CDR bytes are decoded by clutch_tcu.ros.cdr (same values)
         self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos,
                                                  raw=True)
-        self.sub_est = [
-            self.create_subscription(M.Temperature, T.temp_topic("observer", s, "mean"),
-                                     self._on_estimate(s), sub_qos, raw=True)
-            for s in T.SURFACES]
+        self.sub_est = self.create_subscription(M.JointState, T.OBSERVER_ESTIMATE, self.on_estimate, sub_qos,
+                                                raw=True)
         # wall-clock (steady) ticks, served by spin_fast: the control period in real time,
         # a fraction of the lockstep timeout in lockstep
         if g.realtime:
@@ -88,6 +88,7 @@ class TcuNode(Node):
         self.latest_est: ClutchTemps | None = None
         self.observer_absent = False
         self._est_writers = 0
+        self._rejoin_waits = 0
         self._cmd_readers = 0
         self.pending = None                 # (k, meas, wall_s)
         self.last_k = -1
@@ -123,32 +124,27 @@ class TcuNode(Node):
             self.pending = (k, meas, time.monotonic())
             self._try_compute()
 
-    def _on_estimate(self, surface):
-        ev = f"t_est_{surface}"
-
-        def cb(data: bytes):
-            ns, temp_k = M.temperature_from_cdr(data)
-            TR.event(ev, ns // self.dt_ns)
-            d = self._est.setdefault(ns, {})
-            d[surface] = temp_k
-            if len(d) == len(T.SURFACES):
-                k = ns // self.dt_ns
-                if k >= self.latest_est_k:
-                    self.latest_est_k = k
-                    self.latest_est = ClutchTemps(d["interface"], d["cushion"])
-                if self.observer_absent:
-                    self.observer_absent = False
-                    self.get_logger().info(f"observer estimates back at step {k}")
-                for old in [s for s in self._est if s < ns - 100 * self.dt_ns]:
-                    del self._est[old]
-                if not self.graph.realtime:
-                    self._try_compute()
-        return cb
+    def on_estimate(self, data: bytes) -> None:
+        ns, interface_k, cushion_k = M.estimate_from_cdr(data)
+        k = ns // self.dt_ns
+        TR.event("t_est", k)
+        est = self._est[ns] = ClutchTemps(interface_k, cushion_k)
+        if k >= self.latest_est_k:
+            self.latest_est_k = k
+            self.latest_est = est
+        if self.observer_absent:
+            self.observer_absent = False
+            self._rejoin_waits = 0
+            self.get_logger().info(f"observer estimates back at step {k}")
+        for old in [s for s in self._est if s < ns - 100 * self.dt_ns]:
+            del self._est[old]
+        if not self.graph.realtime:
+            self._try_compute()
 
     def _estimate_for(self, k: int) -> ClutchTemps | None:
-        d = self._est.get(k * self.dt_ns)
-        if d is not None and len(d) == len(T.SURFACES):
-            return ClutchTemps(d["interface"], d["cushion"])
+        est = self._est.get(k * self.dt_ns)
+        if est is not None:
+            return est
         if self.latest_est is not None and k - self.latest_est_k <= self.graph.observer_stale_periods:
             return self.latest_est
         return None
@@ -157,24 +153,29 @@ class TcuNode(Node):
         if self.pending is None:
             return
         k, meas, _ = self.pending
-        d = self._est.get(k * self.dt_ns)
-        if d is not None and len(d) == len(T.SURFACES):
-            self.compute(k, meas, ClutchTemps(d["interface"], d["cushion"]))
-        elif self.observer_absent:
+        est = self._est.get(k * self.dt_ns)
+        if est is not None:
+            self.compute(k, meas, est)
+        elif self.observer_absent and self._rejoin_waits == 0:
+            # observer lost: run on without it (conservative friction) instead of waiting each
+            # step; after its writers reappear, the next observer_rejoin_waits steps still
+            # wait up to lockstep_timeout_s (the timer), so that a restart is picked up
             self.compute(k, meas, self._estimate_for(k))
 
     # -- timers ----------------------------------------------------------------------------
     def _watch_observer_writers(self) -> None:
         """Log each change of the DDS matches a restarted observer needs, seen from this node:
-        the observer's estimate writers matched to this node's readers (the fewest over the
-        surfaces) and the readers matched to this node's ``commands`` writer (plant, observer,
+        the observer's estimate writers matched to this node's reader and the readers matched to this node's ``commands`` writer (plant, observer,
         recorder).  The observer logs the other halves.  A killed observer's endpoints stay
         matched until its DDS lease runs out, so a restart shows as an increase."""
-        n = min(sub.get_publisher_count() for sub in self.sub_est)
+        n = self.sub_est.get_publisher_count()
         if n != self._est_writers:
             word = "matched" if n > self._est_writers else "gone"
+            if n > self._est_writers and self.observer_absent and not self.graph.realtime:
+                # a restarted observer: wait for it again (bounded), see _try_compute
+                self._rejoin_waits = self.graph.observer_rejoin_waits
             self._est_writers = n
-            self.get_logger().info(f"observer writers {word}: {n} per estimate topic")
+            self.get_logger().info(f"observer writers {word}: {n}")
         n = self.pub_cmd.get_subscription_count()
         if n != self._cmd_readers:
             word = "matched" if n > self._cmd_readers else "gone"
@@ -185,6 +186,7 @@ class TcuNode(Node):
         self._watch_observer_writers()
         now = time.monotonic()
         if self.pending is not None and now - self.pending[2] > self.graph.lockstep_timeout_s:
+            self._rejoin_waits = max(0, self._rejoin_waits - 1)
             self._observer_lost(self.pending[0])
             k, meas, _ = self.pending
             self.compute(k, meas, self._estimate_for(k))

@@ -3,7 +3,9 @@
 ``commands`` message (the TCU's clutch torque estimate and the slip it measured) ->
 :class:`clutch_tcu.ros.cores.ObserverCore` ``.on_command`` (ROM step with the estimated flux
 per contact pair ``|T_est omega_sl| / (n_pairs A)``, eq. (4) and section 4) ->
-``observer/<surface>_temp_<radius>`` (``sensor_msgs/Temperature``) stamped ``k+1``.
+``observer/estimate`` (mean-radius interface and cushion-side temperature, the TCU's input)
+stamped ``k+1``, and every ``radial_every_steps`` ``observer/<surface>_temp_<radius>``
+(``sensor_msgs/Temperature``, three radii).
 It never subscribes to a truth topic.
 
 Joining: at the start of a run the measurement stamped 0 makes it publish its initial
@@ -58,6 +60,7 @@ class ThermalNode(Node):
         g = self.graph
         qos = M.publisher_qos(g.qos_depth)
         sub_qos = M.subscriber_qos(g.qos_depth)
+        self.pub_est = self.create_publisher(M.JointState, T.OBSERVER_ESTIMATE, qos)
         self.pub_temp = {t: self.create_publisher(M.Temperature, t, qos) for t in T.temp_topics("observer")}
         self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
         # raw subscriptions: the CDR bytes are decoded by clutch_tcu.ros.cdr (same values)
@@ -77,11 +80,11 @@ class ThermalNode(Node):
             self.destroy_subscription(self.sub_meas)
             self.sub_meas = None
         if not self._matched:
-            # every estimate topic has its readers: the mean radius the TCU and the recorder,
-            # the others the recorder (checking one topic only let a restart resume while the
-            # TCU's cushion reader was still unmatched)
+            # every estimate topic has its readers: observer/estimate the TCU and the
+            # recorder, the Temperature topics the recorder
             counts = {t: p.get_subscription_count() for t, p in self.pub_temp.items()}
-            ok = all(n >= (2 if t.endswith("_mean") else 1) for t, n in counts.items())
+            counts[T.OBSERVER_ESTIMATE] = self.pub_est.get_subscription_count()
+            ok = all(n >= (2 if t == T.OBSERVER_ESTIMATE else 1) for t, n in counts.items())
             if ok and self.sub_cmd.get_publisher_count() >= 1:
                 self._matched = True
                 self.get_logger().info(f"observer matched: estimates have {min(counts.values())}-"
@@ -89,11 +92,12 @@ class ThermalNode(Node):
                                        f"commands {self.sub_cmd.get_publisher_count()} publisher(s)")
 
     def publish_estimate(self, k: int, radial: bool) -> None:
-        # mean radius first: the TCU waits for interface+cushion mean of stamp k (CDR bytes:
-        # clutch_tcu.ros.cdr, same content as the message objects)
-        for topic, msg in sorted(M.thermal_msgs(self.core.state, k * self.dt_ns, "observer", radial, raw=True),
-                                 key=lambda tm: not tm[0].endswith("_mean")):
-            self.pub_temp[topic].publish(msg)
+        # the TCU's input first; the three-radius Temperature view every radial_every_steps
+        # (CDR bytes: clutch_tcu.ros.cdr, same content as the message objects)
+        self.pub_est.publish(M.estimate_msg(self.core.state, k * self.dt_ns, raw=True))
+        if radial:
+            for topic, msg in M.thermal_msgs(self.core.state, k * self.dt_ns, "observer", raw=True):
+                self.pub_temp[topic].publish(msg)
 
     def _join(self, k0: int) -> None:
         """First message seen (a fresh start at k0 = 0, or a restart mid-manoeuvre)."""

@@ -27,6 +27,7 @@ tcu_node:
       lockstep_timeout_s: 1.0       # [s] wait this long for the observer before falling back; < plant_node's 2 s, so the plant still gets the command
       stale_measurement_periods: 3  # [periods] issue #5: stale data detected within 5 control periods (3 + one timer tick)
       observer_stale_periods: 3     # [periods] an estimate older than 30 ms is not used (ROM step 10 ms, thermal.yaml)
+      observer_rejoin_waits: 3      # [steps] a restarted observer gets its first command only after DDS repairs the new reader's stream (0.7 s seen here, up to a writer heartbeat): wait for it instead of racing on
       lockstep_watchdog_s: 2.0      # [s] sim time stops with the plant: wall-clock watchdog, > any start-up hiccup
       fallback_facing_temp_k: 573.15   # [K] 300 degC: beyond the 250 degC knee of the paper's Fig. 2 (mu falls), same as the mMPC's 'conservative' model
       fallback_cushion_temp_k: 473.15  # [K] 200 degC cushion spring, the mMPC's 'conservative' model (clutch_tcu/mmpc.py)

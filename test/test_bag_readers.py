@@ -52,12 +52,13 @@ def test_mcap_and_rosbags_readers_see_the_same_messages(bag):
             by_rosbags.setdefault(conn.topic, []).append((t, store.deserialize_cdr(raw, conn.msgtype)))
     assert {k: len(v) for k, v in by_mcap.items()} == {k: len(v) for k, v in by_rosbags.items()}
     # spot-check decoded values field by field on the control topics
-    for topic in ("measurements", "commands", "truth/driveline"):
+    for topic in ("measurements", "commands", "truth/driveline", "truth/clutch_state", "observer/estimate"):
         a = sorted(by_mcap[topic], key=lambda x: x[0])
         b = sorted(by_rosbags[topic], key=lambda x: x[0])
         for (ta, ma), (tb, mb) in zip(a[::97], b[::97]):
             assert ta == tb
             assert list(ma.name) == list(mb.name)
+            np.testing.assert_array_equal(np.asarray(ma.position), np.asarray(mb.position))
             np.testing.assert_array_equal(np.asarray(ma.velocity), np.asarray(mb.velocity))
             np.testing.assert_array_equal(np.asarray(ma.effort), np.asarray(mb.effort))
     ta, ma = by_mcap["observer/interface_temp_mean"][-1]

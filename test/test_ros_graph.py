@@ -47,12 +47,14 @@ def test_every_control_period_is_recorded_on_every_topic(run1, series1):
 
     n = 845
     c = series1.counts
-    for t in (T.MEASUREMENTS, T.COMMANDS, T.TRUTH_DRIVELINE, T.TRUTH_CLUTCH_STATE,
-              "truth/interface_temp_mean", "truth/cushion_temp_mean"):
+    for t in (T.MEASUREMENTS, T.COMMANDS, T.TRUTH_DRIVELINE, T.TRUTH_CLUTCH_STATE):
         assert c[t] == n, t
     assert c[T.CLOCK] == len(range(0, n, 10)) + 1               # t_0, t_10 .. t_840 and t_n (clock_every_steps)
-    assert c["observer/interface_temp_mean"] == n + 1           # estimate 0 .. n
-    assert c["truth/interface_temp_inner"] == n // 10 + 1       # every 10th step and the last
+    assert c[T.OBSERVER_ESTIMATE] == n + 1                      # estimate 0 .. n
+    for t in T.temp_topics("truth"):                             # t_10 .. t_840 and t_n (radial_every_steps)
+        assert c[t] == n // 10 + 1, t
+    for t in T.temp_topics("observer"):                          # t_0, t_10 .. t_840 and t_n
+        assert c[t] == len(range(0, n, 10)) + 1, t
     assert c[T.PARAMETERS] == 1
     assert np.all(np.diff(series1.series["t_s"]) > 0)
     assert np.all(series1.series["command_received"])

@@ -62,13 +62,17 @@ def test_temperatures_are_celsius_on_the_wire_and_kelvin_in_the_dataclasses():
     from clutch_tcu.ros import msgs as M
 
     state = ThermalState(400.0, 390.0, 380.0, 350.0, 345.0, 340.0)
-    out = dict(M.thermal_msgs(state, 10, "observer", radial=True))
+    out = dict(M.thermal_msgs(state, 10, "observer"))
     assert len(out) == 6
     m = out["observer/interface_temp_mean"]
     assert m.temperature == pytest.approx(390.0 - 273.15, abs=1e-12)   # sensor_msgs/Temperature: degC
     assert M.temperature_k(m) == pytest.approx(390.0, abs=1e-12)
-    assert set(dict(M.thermal_msgs(state, 10, "truth", radial=False))) == {
-        "truth/interface_temp_mean", "truth/cushion_temp_mean"}
+    assert set(dict(M.thermal_msgs(state, 10, "truth"))) == set(M.topics.temp_topics("truth"))
+    # the per-step estimate (JointState rows, kelvin): both mean-radius values in one message
+    ns, t_if, t_cu = M.estimate_from_cdr(M.estimate_msg(state, 10, raw=True))
+    assert (ns, t_if, t_cu) == (10, 390.0, 345.0)
+    e = M.estimate_msg(state, 10)
+    assert list(e.name) == ["interface_mean_k", "cushion_mean_k"] and list(e.position) == [390.0, 345.0]
 
 
 def _fields_equal(a, b) -> bool:
@@ -129,7 +133,8 @@ def test_direct_cdr_encoding_and_decoding_agree_with_rclpy():
         state = ThermalState(*[rng.uniform(250.0, 700.0) for _ in range(6)])
         for j in range(6):
             cases.append((Temperature, lambda raw, s=state, ns=ns, j=j:
-                          M.thermal_msgs(s, ns, "truth", radial=True, raw=raw)[j][1]))
+                          M.thermal_msgs(s, ns, "truth", raw=raw)[j][1]))
+        cases.append((JointState, lambda raw, s=state, ns=ns: M.estimate_msg(s, ns, raw=raw)))
     for typ, make in cases:
         obj, raw = make(False), make(True)
         assert isinstance(raw, bytes)

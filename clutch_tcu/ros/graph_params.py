@@ -54,6 +54,9 @@ class TcuGraphParams:
                                            "stale: safe state", 1, 5)
     observer_stale_periods: int = param("periods", "observer estimates older than this are stale: conservative "
                                         "friction fallback", 1, 100000)
+    observer_rejoin_waits: int = param("steps", "lockstep: once a lost observer's estimate writers reappear, wait "
+                                       "up to lockstep_timeout_s for its estimate on this many steps before "
+                                       "running on without it again", 0, 1000)
     lockstep_watchdog_s: float = param("s", "lockstep mode: wall time without measurements after which the "
                                        "plant is declared lost (sim time stops with it)", 0.0, 600.0, lo_open=True)
     fallback_facing_temp_k: float = param("K", "conservative facing temperature assumed without observer", 200.0, 1000.0)

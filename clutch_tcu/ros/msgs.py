@@ -153,7 +153,8 @@ def truth_clutch_state_msg(sample, stamp_ns_: int, missed_deadlines: int, raw: b
     out = sample.out
     vals = [out.clutch_capacity_nm, sample.heat_power_w, sample.heat_flux_w_m2,
             1.0 if out.locked else 0.0, out.vehicle_accel_m_s2, sample.engagement,
-            sample.clutch_energy_j, sample.engine_work_j, missed_deadlines]
+            sample.clutch_energy_j, sample.engine_work_j, missed_deadlines,
+            sample.thermal.interface_mean_k, sample.thermal.cushion_mean_k]
     n = len(vals)
     return _joint_state(stamp_ns_, topics.CLUTCH_STATE_ROWS, vals, [NAN] * n, [NAN] * n, raw=raw)
 
@@ -184,6 +185,20 @@ def command_from_cdr(data: bytes) -> tuple[int, float, float, int, float, float]
             vel[i["clutch"]])
 
 
+def estimate_msg(state: ThermalState, stamp_ns_: int, raw: bool = False):
+    """``observer/estimate``: the mean-radius interface and cushion-side estimates [K]."""
+    return _joint_state(stamp_ns_, topics.ESTIMATE_ROWS, raw=raw,
+                        position=[state.interface_mean_k, state.cushion_mean_k],
+                        velocity=[NAN, NAN], effort=[NAN, NAN])
+
+
+def estimate_from_cdr(data: bytes) -> tuple[int, float, float]:
+    """Raw subscription: ``observer/estimate`` CDR -> (stamp_ns, interface [K], cushion [K])."""
+    ns, names, pos, _, _ = cdr.parse_joint_state(data)
+    i = _name_index(names, topics.ESTIMATE_ROWS)
+    return ns, pos[i["interface_mean_k"]], pos[i["cushion_mean_k"]]
+
+
 def temperature_from_cdr(data: bytes) -> tuple[int, float]:
     """Raw subscription: CDR bytes -> (stamp_ns, temperature [K]) (as :func:`temperature_k`)."""
     ns, temp_c = cdr.parse_temperature(data)
@@ -205,15 +220,13 @@ def temperature_k(msg: Temperature) -> float:
     return float(msg.temperature) + KELVIN_OFFSET
 
 
-def thermal_msgs(state: ThermalState, stamp_ns_: int, side: str, radial: bool, raw: bool = False):
-    """-> list of (topic, Temperature) for ``state``; mean radius always, inner/outer if ``radial``.
+def thermal_msgs(state: ThermalState, stamp_ns_: int, side: str, raw: bool = False):
+    """-> list of (topic, Temperature) for ``state``: both surfaces at the three radii.
 
     ``raw``: the messages as CDR bytes (:mod:`clutch_tcu.ros.cdr`)."""
     out = []
     for s in topics.SURFACES:
         for r in topics.RADII:
-            if r != "mean" and not radial:
-                continue
             value = getattr(state, topics.THERMAL_FIELDS[(s, r)])
             frame = f"clutch_{s}_{r}"
             msg = (cdr.temperature(float(value) - KELVIN_OFFSET, stamp_ns_, frame) if raw

@@ -37,7 +37,7 @@ NODES = (
 #: topic -> publishers the recorder must have discovered before the plant may start
 EXPECTED_PUBLISHERS = {
     "/clock": 1, "commands": 1, "truth/driveline": 1, "truth/clutch_state": 1,
-    "truth/interface_temp_mean": 1, "observer/interface_temp_mean": 1, "observer/cushion_temp_mean": 1,
+    "truth/interface_temp_mean": 1, "observer/estimate": 1, "observer/interface_temp_mean": 1,
     "diagnostics": 3, "timing": 2, "graph/parameters": 1,
 }
 
@@ -305,7 +305,7 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
             procs[name] = start(name)
         ctl = GraphControl(procs, start, node)
         last_ns = (n_steps) * int(round(tc * 1e9))
-        final_topics = [T.TRUTH_DRIVELINE, T.TRUTH_CLUTCH_STATE, T.temp_topic("observer", "interface", "mean")]
+        final_topics = [T.TRUTH_DRIVELINE, T.TRUTH_CLUTCH_STATE, T.OBSERVER_ESTIMATE]
         plant_done_at = None
         dead: dict[str, tuple[float, int]] = {}
         gate_open = False

@@ -22,7 +22,10 @@ truth/clutch_state  named scalars in ``position``: clutch_capacity_nm [N m] (eq.
                     [W/m^2] (per contact pair, section 4), locked [0/1],
                     vehicle_accel_m_s2 [m/s^2], engagement [-] (load cycle index),
                     clutch_energy_j, engine_work_j [J] (cumulative), missed_deadlines [-]
-                    (cumulative commands not in time)
+                    (cumulative commands not in time), interface_mean_k,
+                    cushion_mean_k [K] (true temperatures at the mean radius, every step)
+observer/estimate   named scalars in ``position``: interface_mean_k, cushion_mean_k [K]
+                    (the estimate the TCU uses for the next step, one message for both)
 commands            actuator: position = position command [m]; engine: effort = torque
                     request [N m]; gearbox: position = gear command; clutch: effort = the
                     TCU's clutch torque estimate [N m], velocity = the slip it measured
@@ -34,7 +37,11 @@ commands            actuator: position = position command [m]; engine: effort = 
 
 Unused fields of a row are NaN.  Temperatures (``sensor_msgs/Temperature``):
 ``truth/<surface>_temp_<radius>`` and ``observer/<surface>_temp_<radius>`` with surface in
-(interface, cushion) and radius in (inner, mean, outer).  ``diagnostics``
+(interface, cushion) and radius in (inner, mean, outer), every ``radial_every_steps``
+(graph.yaml) and at the last step: the standard-type view of the field at three radii.
+The per-step values at the mean radius, the ones eq. (3) and the TCU use, travel in
+``truth/clutch_state`` and ``observer/estimate`` (one message per step instead of two:
+docs/ros.md, "Per-step cost").  ``diagnostics``
 (``diagnostic_msgs/DiagnosticArray``) carries each node's status; ``timing`` (same type)
 the wall-clock figures (step time, jitter) - the one topic that differs between two runs;
 ``graph/parameters``
@@ -51,6 +58,7 @@ MEASUREMENTS = "measurements"
 TRUTH_DRIVELINE = "truth/driveline"
 TRUTH_CLUTCH_STATE = "truth/clutch_state"
 COMMANDS = "commands"
+OBSERVER_ESTIMATE = "observer/estimate"
 DIAGNOSTICS = "diagnostics"
 TIMING = "timing"
 PARAMETERS = "graph/parameters"
@@ -79,7 +87,8 @@ MEASUREMENT_ROWS = ("engine", "clutch_disc", "actuator", "gearbox")
 TRUTH_ROWS = ("engine", "clutch_disc", "clutch", "actuator", "vehicle", "gearbox")
 CLUTCH_STATE_ROWS = ("clutch_capacity_nm", "heat_power_w", "heat_flux_w_m2", "locked",
                      "vehicle_accel_m_s2", "engagement", "clutch_energy_j", "engine_work_j",
-                     "missed_deadlines")
+                     "missed_deadlines", "interface_mean_k", "cushion_mean_k")
+ESTIMATE_ROWS = ("interface_mean_k", "cushion_mean_k")
 COMMAND_ROWS = ("actuator", "engine", "gearbox", "clutch", "engine_ref", "clutch_ref", "mode")
 
 #: topic -> ROS 2 message type name (rosbags spelling), every topic a run records
@@ -89,6 +98,7 @@ TOPIC_TYPES: dict[str, str] = {
     TRUTH_DRIVELINE: "sensor_msgs/msg/JointState",
     TRUTH_CLUTCH_STATE: "sensor_msgs/msg/JointState",
     COMMANDS: "sensor_msgs/msg/JointState",
+    OBSERVER_ESTIMATE: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     TIMING: "diagnostic_msgs/msg/DiagnosticArray",
     PARAMETERS: "std_msgs/msg/String",
@@ -96,8 +106,3 @@ TOPIC_TYPES: dict[str, str] = {
     **{t: "sensor_msgs/msg/Temperature" for t in temp_topics("observer")},
 }
 
-#: temperature topics published every step (the ones eq. (3) uses); the inner/outer
-#: radii are published every ``radial_every_steps`` (graph.yaml)
-EVERY_STEP_TEMPS = tuple(
-    temp_topic(side, s, "mean") for side in ("truth", "observer") for s in SURFACES
-)
