@@ -6,6 +6,7 @@
 plant_node:
   ros__parameters:
     graph:
+      cpu_index: 0                  # [-] the plant (and `clutch run`'s recorder, which follows this value) on the first CPU; -1: no pinning
       realtime: false               # [-] default sim-time lockstep (deterministic); `clutch run --realtime` sets true
       truth_thermal_model: full     # [-] issue #5: the plant's true temperatures come from the FULL FE model
       qos_depth: 1000               # [messages] 1 kHz needs ~100 (brief); 1000 = 1 s of lockstep steps of headroom for the recorder
@@ -21,6 +22,7 @@ plant_node:
 tcu_node:
   ros__parameters:
     graph:
+      cpu_index: 1                  # [-] TCU and observer share the second CPU: the TCU's controller keeps its caches (10.2-10.4x vs 7.8-8.3x unpinned, docs/ros.md); -1: no pinning
       realtime: false               # [-] as plant_node
       controller: mmpc              # [-] issue #5: the TCU runs the mMPC (issue #4); `clutch run --controller`
       qos_depth: 1000               # [messages] as plant_node
@@ -39,6 +41,7 @@ tcu_node:
 thermal_node:
   ros__parameters:
     graph:
+      cpu_index: 1                  # [-] with the TCU: it runs while the TCU waits for the plant; -1: no pinning
       qos_depth: 1000               # [messages] as plant_node
       radial_every_steps: 10        # [steps] as plant_node
       diagnostics_every_steps: 10   # [steps] 10 Hz

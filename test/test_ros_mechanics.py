@@ -431,3 +431,41 @@ def test_steptrace_critical_path_pairs_the_events_of_one_step(tmp_path):
     assert seg["CPU TCU: controller step"] == pytest.approx(480.0)
     assert seg["CPU TCU thread per step"] == pytest.approx(700.0)
     assert "observer: command k -> estimate k+1 out" not in seg      # no observer file
+
+
+def test_pin_process_pins_every_thread_to_one_allowed_cpu_and_can_be_undone():
+    """graph.cpu_index: index into the CPUs the process may use (modulo their number); every
+    thread, existing and later, gets the mask; set_process_affinity restores it; -1 is a no-op.
+    Runs in a child process so the test session keeps its CPUs."""
+    import subprocess
+    import sys
+    code = r"""
+import os, threading, json
+from clutch_tcu.ros.node_common import pin_process, set_process_affinity
+allowed = sorted(os.sched_getaffinity(0))
+ev = threading.Event(); t = threading.Thread(target=ev.wait, args=(10,)); t.start()
+out = {"allowed": allowed, "noop": pin_process(-1), "mask_after_noop": sorted(os.sched_getaffinity(0))}
+cpu = pin_process(len(allowed) + 1)           # modulo the allowed count
+out["cpu"] = cpu
+out["threads"] = [sorted(os.sched_getaffinity(int(tid))) for tid in os.listdir("/proc/self/task")]
+later = []
+t2 = threading.Thread(target=lambda: later.append(sorted(os.sched_getaffinity(0)))); t2.start(); t2.join()
+out["later"] = later[0]
+set_process_affinity(set(allowed))
+out["restored"] = [sorted(os.sched_getaffinity(int(tid))) for tid in os.listdir("/proc/self/task")]
+ev.set(); t.join()
+print(json.dumps(out))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    import json
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    allowed = out["allowed"]
+    assert out["noop"] is None and out["mask_after_noop"] == allowed
+    if len(allowed) < 2:
+        assert out["cpu"] is None                 # one CPU: nothing to split
+        return
+    assert out["cpu"] == allowed[(len(allowed) + 1) % len(allowed)]
+    assert len(out["threads"]) >= 2 and all(m == [out["cpu"]] for m in out["threads"])
+    assert out["later"] == [out["cpu"]]           # threads started afterwards inherit it
+    assert all(m == allowed for m in out["restored"])

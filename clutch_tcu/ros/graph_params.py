@@ -21,6 +21,8 @@ GRAPH_KEY = "graph"
 @dataclass(frozen=True)
 class PlantGraphParams:
     realtime: bool = param("-", "true: wall-clock 100 Hz HIL mode; false: sim-time lockstep")
+    cpu_index: int = param("-", "pin the node process to this CPU (index into the CPUs it may use, modulo "
+                           "their number); -1: no pinning", -1, 1023)
     truth_thermal_model: str = param("-", "thermal model of the plant's true temperatures: full | rom | lumped")
     qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
     wait_for_subscribers: int = param("-", "start only when the measurements topic has this many subscribers", 0, 16)
@@ -46,6 +48,8 @@ class PlantGraphParams:
 @dataclass(frozen=True)
 class TcuGraphParams:
     realtime: bool = param("-", "true: wall-clock HIL mode; false: sim-time lockstep")
+    cpu_index: int = param("-", "pin the node process to this CPU (index into the CPUs it may use, modulo "
+                           "their number); -1: no pinning", -1, 1023)
     controller: str = param("-", "controller (clutch_tcu.controllers): mmpc | baseline | mmpc_ambient")
     qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
     lockstep_timeout_s: float = param("s", "wall time the TCU waits for the observer's estimate k in lockstep",
@@ -78,6 +82,8 @@ class TcuGraphParams:
 @dataclass(frozen=True)
 class ThermalGraphParams:
     qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
+    cpu_index: int = param("-", "pin the node process to this CPU (index into the CPUs it may use, modulo "
+                           "their number); -1: no pinning", -1, 1023)
     radial_every_steps: int = param("steps", "inner/outer radius temperatures are published every N steps", 1, 100000)
     diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
 

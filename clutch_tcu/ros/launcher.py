@@ -104,9 +104,11 @@ class NodeProcess:
     """One node in its own process group; stderr captured to a file for error reporting."""
 
     def __init__(self, name: str, module: str, ros_args: Sequence[str], env: Mapping[str, str],
-                 log_dir: Path, python: str | None = None, executable: str | None = None):
+                 log_dir: Path, python: str | None = None, executable: str | None = None,
+                 cpus: set[int] | None = None):
         """``executable``: run that file (e.g. the ``ros2 run`` wrapper in ``lib/clutch_tcu``)
-        instead of ``python -m module``."""
+        instead of ``python -m module``.  ``cpus``: the CPU set the node starts with (the
+        launcher's own before it pinned itself; the node then pins itself, ``graph.cpu_index``)."""
         self.name = name
         self.log_path = Path(log_dir) / f"{name}.log"
         if self.log_path.exists():          # a restart appends to the same log
@@ -119,6 +121,11 @@ class NodeProcess:
         self.proc = subprocess.Popen(cmd, env=dict(env), stdin=subprocess.DEVNULL, stdout=self._log,
                                      stderr=subprocess.STDOUT, process_group=0)
         self.pid = self.proc.pid
+        if cpus and hasattr(os, "sched_setaffinity"):
+            try:            # the child is still starting Python: no other thread exists yet
+                os.sched_setaffinity(self.pid, cpus)
+            except OSError:
+                pass
 
     def poll(self) -> int | None:
         return self.proc.poll()

@@ -21,7 +21,8 @@ from typing import Callable, Sequence
 
 from clutch_plant.config import ConfigError
 
-__all__ = ["RUN_PARAMS", "declare_run_params", "node_main", "ensure_log_dir", "batch_dds_threads"]
+__all__ = ["RUN_PARAMS", "declare_run_params", "node_main", "ensure_log_dir", "batch_dds_threads", "pin_process",
+           "set_process_affinity"]
 
 #: parameters of a run (not physics): set by ``clutch run`` / the launch file with ``-p``
 RUN_PARAMS = {
@@ -74,6 +75,43 @@ def batch_dds_threads(prefixes: tuple[str, ...] = ("dds.ev",)) -> int:
     return n
 
 
+def pin_process(cpu_index: int) -> int | None:
+    """Pin every thread of this process to one CPU (``graph.cpu_index``); returns the CPU.
+
+    ``cpu_index`` indexes the sorted set this process may run on (``sched_getaffinity``,
+    modulo its size, so a container's cpuset works the same); -1, a single allowed CPU, or a
+    system without ``sched_setaffinity`` (non-Linux): nothing changes, None.  Threads started
+    later (DDS, rclpy) inherit the mask.  Why: on two cores the TCU's Python controller step
+    ran ~2.4x slower in the graph than alone (0.49 vs 0.2 ms) - the plant, observer and
+    recorder kept evicting its caches and preempting it; with the TCU and the observer on one
+    CPU and the plant and the recorder on the other, launch1 x 5 stepped at 10.2-10.4x
+    instead of 7.8-8.3x (docs/ros.md, per-step cost).
+    """
+    if cpu_index < 0 or not hasattr(os, "sched_setaffinity") or not os.path.isdir("/proc/self/task"):
+        return None
+    allowed = sorted(os.sched_getaffinity(0))
+    if len(allowed) < 2:
+        return None
+    cpu = allowed[cpu_index % len(allowed)]
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), {cpu})
+        except (OSError, ValueError):
+            pass
+    return cpu
+
+
+def set_process_affinity(cpus) -> None:
+    """Every thread of this process to the CPU set ``cpus`` (undoes :func:`pin_process`)."""
+    if not hasattr(os, "sched_setaffinity") or not os.path.isdir("/proc/self/task"):
+        return
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), cpus)
+        except (OSError, ValueError):
+            pass
+
+
 def ensure_log_dir() -> None:
     """rcl needs a writable log directory (the PyPI wheels: HOME or ROS_LOG_DIR)."""
     if not os.environ.get("ROS_LOG_DIR"):
@@ -107,6 +145,9 @@ def node_main(node_name: str, make_node: Callable[[], object], prevalidate_block
     try:
         node = make_node()
         batch_dds_threads()                 # the DDS timer thread does not preempt the node
+        cpu = pin_process(getattr(getattr(node, "graph", None), "cpu_index", -1))
+        if cpu is not None:
+            node.get_logger().info(f"pinned to CPU {cpu} (graph.cpu_index)")
         prof_dir = os.environ.get("CLUTCH_NODE_PROFILE")   # profiling aid: cProfile of run()
         if prof_dir:
             import cProfile

@@ -105,6 +105,23 @@ def node_commands(scenario_arg: str, scenario, engagements: int, *, realtime: bo
     return out
 
 
+def _recorder_cpu_index(extra: dict[str, list[str]] | None) -> int:
+    """``graph.cpu_index`` of plant_node (graph.yaml, or a ``--param`` override): the
+    recorder runs on the plant's CPU."""
+    import yaml
+    for p in reversed((extra or {}).get("plant_node", [])):
+        if p.startswith("graph.cpu_index:="):
+            try:
+                return int(p.split(":=", 1)[1])
+            except ValueError:
+                return -1       # the plant refuses it with a one-line error
+    try:
+        doc = yaml.safe_load((config_dir() / "graph.yaml").read_text()) or {}
+        return int(doc["plant_node"]["ros__parameters"]["graph"].get("cpu_index", -1))
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return -1
+
+
 class _Progress:
     def __init__(self, total_s: float, enabled: bool):
         self.total_s = total_s
@@ -261,7 +278,7 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
 
     from clutch_tcu.ros import topics as T
     from clutch_tcu.ros.lockstep import Poller
-    from clutch_tcu.ros.node_common import batch_dds_threads
+    from clutch_tcu.ros.node_common import batch_dds_threads, pin_process, set_process_affinity
     from clutch_tcu.ros.recorder import BagRecorder
 
     stop = {"sig": None}
@@ -270,6 +287,7 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
         stop["sig"] = signum
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    mask0 = None
     ctx_init = False
     procs: dict[str, NodeProcess] = {}
     recorder = None
@@ -296,11 +314,14 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
         # the recorder is off the control path: its DDS threads (one wake-up per message)
         # must not preempt the nodes' (SCHED_BATCH: same CPU share, no wake-up preemption)
         batch_dds_threads(("dds.",))
+        # the recorder shares the plant's CPU (graph.cpu_index of plant_node); undone at the end
+        mask0 = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+        pin_process(_recorder_cpu_index(extra_params))
         modules = dict(NODES)
 
         def start(name):
             return NodeProcess(name, modules[name], cmds[name], env, log_dir,
-                               executable=wrapper_executable(name) if wrappers else None)
+                               executable=wrapper_executable(name) if wrappers else None, cpus=mask0)
         for name, _ in NODES:
             procs[name] = start(name)
         ctl = GraphControl(procs, start, node)
@@ -394,6 +415,8 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
         for s, h in old.items():
             signal.signal(s, h)
         lease.release()
+        if mask0 is not None:
+            set_process_affinity(mask0)
     result["wall_s"] = time.monotonic() - t_wall0
     result["recorder_cpu_s"] = time.process_time() - cpu0
     result["bag_bytes"] = sum(f.stat().st_size for f in bag.glob("*")) if bag.exists() else 0
