@@ -10,11 +10,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 42250000000
-    message_count: 39733
+    message_count: 28751
     path: launch1.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 39733
+  message_count: 28751
   relative_file_paths:
   - launch1.mcap
   ros_distro: rosbags
@@ -54,6 +54,14 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 4226
+    topic_metadata:
+      name: observer/estimate
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: sensor_msgs/msg/JointState
+      type_description_hash: 
+        RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
   - message_count: 1271
     topic_metadata:
       name: diagnostics
@@ -86,7 +94,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Temperature
       type_description_hash: 
         RIHS01_72514a14126ab9f8a9abec974c78e5610a367b59db5da355ff1fb982d5bad4b8
-  - message_count: 4225
+  - message_count: 423
     topic_metadata:
       name: truth/interface_temp_mean
       offered_qos_profiles: []
@@ -110,7 +118,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Temperature
       type_description_hash: 
         RIHS01_72514a14126ab9f8a9abec974c78e5610a367b59db5da355ff1fb982d5bad4b8
-  - message_count: 4225
+  - message_count: 423
     topic_metadata:
       name: truth/cushion_temp_mean
       offered_qos_profiles: []
@@ -134,7 +142,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Temperature
       type_description_hash: 
         RIHS01_72514a14126ab9f8a9abec974c78e5610a367b59db5da355ff1fb982d5bad4b8
-  - message_count: 4226
+  - message_count: 424
     topic_metadata:
       name: observer/interface_temp_mean
       offered_qos_profiles: []
@@ -158,7 +166,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Temperature
       type_description_hash: 
         RIHS01_72514a14126ab9f8a9abec974c78e5610a367b59db5da355ff1fb982d5bad4b8
-  - message_count: 4226
+  - message_count: 424
     topic_metadata:
       name: observer/cushion_temp_mean
       offered_qos_profiles: []
