@@ -8,6 +8,7 @@ five-engagement runs are the shipped bags (``bags/``) and ``bench/bench_graph.py
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -171,9 +172,10 @@ def test_signal_during_clutch_run_leaves_a_bag_with_every_message_up_to_the_stop
     p = _start_clutch_run(bag, *extra)
     lines = []
     deadline = time.monotonic() + 240
-    for line in p.stderr:                      # non-tty progress: a line at 0/25/50/75/100 %
+    for line in p.stderr:                      # non-tty progress: a line past 0/25/50/75/100 %
         lines.append(line)
-        if "( 25 %" in line or "( 50 %" in line:
+        m = re.search(r"\(\s*(\d+) %", line)
+        if m and 25 <= int(m.group(1)) < 75:   # the first line past 25 % (a fast run prints 26 %)
             break
         assert time.monotonic() < deadline, "".join(lines)
     p.send_signal(sig)
