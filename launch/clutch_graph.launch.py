@@ -12,11 +12,12 @@ process-group launcher and a rosbags writer (``clutch_tcu/ros/run_cli.py``).
 """
 
 from launch import LaunchDescription
-from launch.actions import (DeclareLaunchArgument, EmitEvent, ExecuteProcess, RegisterEventHandler)
+from launch.actions import (DeclareLaunchArgument, EmitEvent, ExecuteProcess, RegisterEventHandler,
+                            SetEnvironmentVariable)
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
+from launch.substitutions import EnvironmentVariable, LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
@@ -52,7 +53,13 @@ def generate_launch_description():
         cmd=["ros2", "bag", "record", "--all", "--storage", "mcap", "--output", bag],
         condition=IfCondition(record), output="screen")
 
+    # Fast DDS writer heartbeat 100 ms (config/fastdds_profiles.xml explains why), unless the
+    # user points FASTRTPS_DEFAULT_PROFILES_FILE elsewhere
+    profiles = SetEnvironmentVariable("FASTRTPS_DEFAULT_PROFILES_FILE", EnvironmentVariable(
+        "FASTRTPS_DEFAULT_PROFILES_FILE", default_value=PathJoinSubstitution([cfg, "fastdds_profiles.xml"])))
+
     return LaunchDescription([
+        profiles,
         DeclareLaunchArgument("scenario", default_value="launch1",
                               description="shipped scenario name or path to a scenario YAML"),
         DeclareLaunchArgument("engagements", default_value="5", description="load cycles (paper section 5)"),
