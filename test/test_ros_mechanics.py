@@ -469,3 +469,19 @@ print(json.dumps(out))
     assert len(out["threads"]) >= 2 and all(m == [out["cpu"]] for m in out["threads"])
     assert out["later"] == [out["cpu"]]           # threads started afterwards inherit it
     assert all(m == allowed for m in out["restored"])
+
+
+def test_launch_file_compiles_and_names_only_shipped_config_files():
+    """launch_ros is not on PyPI, so the launch file cannot run here: at least it must parse,
+    and every config file it names must exist (and be installed: setup.py globs config/*)."""
+    import ast
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    src = (root / "launch" / "clutch_graph.launch.py").read_text()
+    tree = ast.parse(src)
+    names = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)
+             and n.value.endswith((".yaml", ".xml"))}
+    assert {"plant.yaml", "tcu.yaml", "thermal.yaml", "graph.yaml", "fastdds_profiles.xml"} <= names
+    assert all((root / "config" / n).is_file() for n in names), names
+    setup = (root / "setup.py").read_text()
+    assert 'glob("config/*.yaml")' in setup and 'glob("config/*.xml")' in setup
