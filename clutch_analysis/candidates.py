@@ -462,8 +462,9 @@ class BatchReplay:
     period-mean flux ``Q / n / A``.
 
     The mechanical states are replayed in *windows* (multiple shooting): each window
-    starts from the measured speeds shortly before the clutch slips under load and ends
-    ``window_post_s`` after lock-up.  Outside the windows the clutch is open or locked:
+    starts from the measured speeds (local quadratic fit inside the engagement, see
+    :meth:`_start_fit`) and the quasi-static drive-shaft twist shortly before the clutch
+    slips under load and ends ``window_post_s`` after lock-up.  Outside the windows the clutch is open or locked:
     no friction heat, and the driveline does not depend on any clutch parameter; the
     thermal model runs through (it cools exactly).  Inputs at the sub-steps are linear
     interpolations of the samples (measured bearing position and engine torque).
@@ -522,6 +523,13 @@ class BatchReplay:
         lo_i = np.clip(np.arange(n) - k - 1, 0, n)
         hi_i = np.clip(np.arange(n) + k + 1, 0, n)
         self.clean_restart = (cs[hi_i] - cs[lo_i]) == 0
+        # runs of one engagement and one lock state: a window's start state is fitted inside its run
+        # (a local quadratic across the engagement start or a lock change is biased)
+        eidx0 = np.clip(np.searchsorted(t, tg, side="right") - 1, 0, t.size - 1)
+        eng_g = data.engagement[eidx0]
+        brk = np.zeros(n, dtype=bool)
+        brk[1:] = change[1:] | (eng_g[1:] != eng_g[:-1])
+        self._run_id = np.cumsum(brk)
         if "gear" in ch:
             idx = np.clip(np.searchsorted(t, tg, side="right") - 1, 0, t.size - 1)
             gear = ch["gear"][idx].astype(int)
@@ -594,6 +602,28 @@ class BatchReplay:
                 else:
                     out.append((a, b))
         return out
+
+    def _start_fit(self, x: np.ndarray, j: int) -> tuple[float, float]:
+        """Value and slope [1/s] at grid sample ``j`` of a local quadratic fit of ``x``.
+
+        Samples within ``restart_smooth_samples`` of ``j`` and in the same run (engagement and
+        lock state) as ``j``: like the Savitzky-Golay fit of the restarts, but never across an
+        engagement start or a lock change (where the measured trace has a kink).
+        """
+        k = self.s.restart_smooth_samples
+        run = self._run_id
+        lo = j
+        while lo > 0 and j - lo < k and run[lo - 1] == run[j]:
+            lo -= 1
+        hi = j + 1
+        while hi < self.n and hi - 1 - j < k and run[hi] == run[j]:
+            hi += 1
+        if hi - lo < 3:
+            slope = (x[j] - x[lo]) / ((j - lo) * self.dt) if j > lo else 0.0
+            return float(x[j]), float(slope)
+        tt = (np.arange(lo, hi) - j) * self.dt
+        c = np.polyfit(tt, x[lo:hi], 2)
+        return float(c[2]), float(c[1])
 
     def _compared(self, a: int) -> bool:
         a0 = max(a - 1, 0)
@@ -670,13 +700,27 @@ class BatchReplay:
         # initial state: the measurement at the sample before the first replayed period
         a0 = max(a - 1, 0)
         i0 = self.ratio[a0]
-        we = np.full(B, self.we_s[a0])
-        wc = np.full(B, self.wc_s[a0])
-        # wheels from the disc through the gear (the drive shafts untwisted): consistent with wc
-        ww = np.full(B, self.wc_s[a0] / i0 if i0 > 0 else 0.0)
+        we_a, _ = self._start_fit(self.we_meas, a0)
+        wc_a, acc_c = self._start_fit(self.wc_meas, a0)
+        we = np.full(B, we_a)
+        wc = np.full(B, wc_a)
+        # wheels from the disc through the gear: consistent with wc (the twist rate of a
+        # quasi-static twist is negligible)
+        ww = np.full(B, wc_a / i0 if i0 > 0 else 0.0)
         theta = np.zeros(B)
         y = np.full(B, self.y_meas[a0])
         locked = np.full(B, abs(self.we_meas[a0] - self.wc_meas[a0]) < self.s.slip_rad_s)
+        if not locked.any() and i0 > 0.0:
+            # slipping (or open) start: the drive shafts carry the torque that accelerates the disc
+            # side (disc + gearbox input) against the clutch torque, j1 dwc/dt = T_fc - T_s / i:
+            # quasi-static twist from the measured disc acceleration (the disc mode, ~9 Hz open,
+            # is damped at zeta ~0.7 and has decayed).  A vehicle rolling back on a grade with the
+            # clutch open (disc at -40 rad/s^2) twists the shafts by ~1e-3 rad; an untwisted
+            # start rang at 0.36 rad/s on the disc speed.
+            temps0 = tb.outputs()
+            cap0, _, _ = cl.fast(y, cl.prep(temps0[:, 1], temps0[:, 0]), np.abs(we - wc))
+            tf0 = np.where(we - wc > 0.0, 1.0, -1.0) * cap0
+            theta = i0 * (tf0 - j1 * acc_c) / k
         if locked.any() and i0 > 0.0:
             # locked start: the drive shafts carry the torque that accelerates the vehicle and
             # overcomes the road load; quasi-static twist from the measured acceleration

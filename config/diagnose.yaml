@@ -137,10 +137,10 @@ diagnose_node:
         speed_m_s: 0.001           # [m/s] noise floor
         temp_k: 0.02               # [K] noise floor
       replay_accuracy:             # RMS error of the replay twin on noise-free nominal generated data (bench/bench_diagnose.py --accuracy), added to the noise in quadrature for the verdict
-        omega_rad_s: 0.05          # [rad/s] measured 0.025 (engine) / 0.054 (disc) with the default recipe, facing to 597 K, 3/7/12 mm plate
+        omega_rad_s: 0.031         # [rad/s] measured 0.017 (engine) / 0.031 (disc) with the default recipe, facing to 597 K, 3/7/12 mm plate, twisted-shaft start state (was 0.025 / 0.054 with untwisted starts)
         torque_nm: 0.5             # [N m] not compared on generated data (no torque channel); ~0.1 % of a launch torque
-        speed_m_s: 0.001           # [m/s] measured 0.0010
-        temp_k: 0.025              # [K] measured 0.023 (plate thermocouple)
+        speed_m_s: 0.0007          # [m/s] measured 0.00068 (was 0.00099)
+        temp_k: 0.016              # [K] measured 0.0158 (plate thermocouple; was 0.023)
       sensor_sigma:                # noise of a sensor that is not fitted yet (separating measurement)
         torque_nm: 1.5             # [N m] bench torque flange, 0.3 % of 500 N m
         temp_k: 0.3                # [K] type-K thermocouple

@@ -119,7 +119,7 @@ def test_bad_data_is_one_line_and_exit_code_2(tmp_path, capsys):
 
 def test_replay_accuracy_budget_keeps_noise_free_nominal_data_clean(tmp_path):
     # noise-free nominal data: the sensor-noise estimate falls to its floors (0.01 rad/s), so
-    # the replay twin's own error (~0.05 rad/s disc speed, bench_diagnose.py --accuracy) is
+    # the replay twin's own error (~0.03 rad/s disc speed, bench_diagnose.py --accuracy) is
     # all that is left; with the measured replay_accuracy in the budget the verdict is clean,
     # with a zero accuracy the same data would be called a discrepancy
     from clutch_analysis.diagnose import diagnose
