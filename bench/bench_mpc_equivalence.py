@@ -143,21 +143,11 @@ def paired_timing(old_dir: str, engagements: int, tmp: str):
     """Per-step CPU times (old, new) [s] and the max command difference of one paired loop."""
     sys.path.insert(0, _old_package(old_dir, tmp))
     sys.path.insert(0, str(REPO))
-    import clutch_tcu_old.mmpc as old_mmpc
-    from clutch_plant.lumped_thermal import LumpedThermalModel
-    from clutch_plant.scenario import load_scenario, scenario_plant_params
-    from clutch_plant.simulator import simulate
-    from clutch_tcu import mmpc
-
-    sc = load_scenario("launch1")
-    pp = scenario_plant_params(sc)
-    twin = _Twin(old_mmpc.MmpcController(sc, pp), mmpc.MmpcController(sc, pp))
-    simulate(sc, pp, twin, LumpedThermalModel(pp, pp.sim.control_period_s), engagements)
-    twin.reset()
-    return np.asarray(twin.cpu_old), np.asarray(twin.cpu_new), twin.max_diff
+    return _paired_again(engagements)
 
 
 def _paired_again(engagements: int):
+    """:func:`paired_timing` once the old package is importable (later loops)."""
     import clutch_tcu_old.mmpc as old_mmpc
     from clutch_plant.lumped_thermal import LumpedThermalModel
     from clutch_plant.scenario import load_scenario, scenario_plant_params

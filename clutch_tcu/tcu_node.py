@@ -165,22 +165,24 @@ class TcuNode(Node):
     # -- timers ----------------------------------------------------------------------------
     def _watch_observer_writers(self) -> None:
         """Log each change of the DDS matches a restarted observer needs, seen from this node:
-        the observer's estimate writers matched to this node's reader and the readers matched to this node's ``commands`` writer (plant, observer,
-        recorder).  The observer logs the other halves.  A killed observer's endpoints stay
-        matched until its DDS lease runs out, so a restart shows as an increase."""
-        n = self.sub_est.get_publisher_count()
-        if n != self._est_writers:
-            word = "matched" if n > self._est_writers else "gone"
-            if n > self._est_writers and self.observer_absent and not self.graph.realtime:
+        the observer's estimate writers matched to this node's reader and the readers matched
+        to this node's ``commands`` writer (plant, observer, recorder).  The observer logs the
+        other halves.  A killed observer's endpoints stay matched until its DDS lease runs
+        out, so a restart shows as an increase."""
+        if self._count_changed("_est_writers", self.sub_est.get_publisher_count(), "observer writers"):
+            if self.observer_absent and not self.graph.realtime:
                 # a restarted observer: wait for it again (bounded), see _try_compute
                 self._rejoin_waits = self.graph.observer_rejoin_waits
-            self._est_writers = n
-            self.get_logger().info(f"observer writers {word}: {n}")
-        n = self.pub_cmd.get_subscription_count()
-        if n != self._cmd_readers:
-            word = "matched" if n > self._cmd_readers else "gone"
-            self._cmd_readers = n
-            self.get_logger().info(f"command readers {word}: {n}")
+        self._count_changed("_cmd_readers", self.pub_cmd.get_subscription_count(), "command readers")
+
+    def _count_changed(self, attr: str, n: int, label: str) -> bool:
+        """Store and log a new match count; True if it grew."""
+        old = getattr(self, attr)
+        if n == old:
+            return False
+        setattr(self, attr, n)
+        self.get_logger().info(f"{label} {'matched' if n > old else 'gone'}: {n}")
+        return n > old
 
     def on_lockstep_timer(self) -> None:
         self._watch_observer_writers()

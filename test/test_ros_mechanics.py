@@ -150,8 +150,8 @@ def test_direct_cdr_encoding_and_decoding_agree_with_rclpy():
             got, ref = M.command_from_cdr(raw), M.command_from_msg(obj)
             assert _fields_equal(obj, obj) and len(got) == len(ref)
             assert all(a == b or (a != a and b != b) for a, b in zip(got, ref))
-        elif typ is Temperature:
-            assert M.temperature_from_cdr(raw) == (M.stamp_ns(obj.header.stamp), M.temperature_k(obj))
+        elif typ is JointState and obj.name[0] == "interface_mean_k":
+            assert M.estimate_from_cdr(raw) == (M.stamp_ns(obj.header.stamp), obj.position[0], obj.position[1])
     # and the check can fail: one flipped value byte is seen
     raw = bytearray(M.clock(10**9 + 7, raw=True))
     raw[-1] ^= 1

@@ -86,7 +86,6 @@ def temperature(temp_c: float, stamp_ns: int, frame_id: str) -> bytes:
 
 # -- decoding (raw subscriptions: ~5 us instead of ~30 us for taking a message object) ------
 
-_D = struct.Struct("<d")
 
 
 def _align(off: int, a: int) -> int:
@@ -121,13 +120,3 @@ def parse_joint_state(data: bytes):
         arrays.append(struct.unpack_from(f"<{m}d", data, off))
         off += 8 * m
     return sec * 1_000_000_000 + nsec, names, arrays[0], arrays[1], arrays[2]
-
-
-def parse_temperature(data: bytes) -> tuple[int, float]:
-    """CDR ``sensor_msgs/Temperature`` -> (stamp_ns, temperature [degC])."""
-    if data[:2] != b"\x00\x01":
-        raise ValueError("not little-endian CDR")
-    sec, nsec = _II.unpack_from(data, 4)
-    (ln,) = _I.unpack_from(data, 12)
-    off = _align(16 + ln, 8)
-    return sec * 1_000_000_000 + nsec, _D.unpack_from(data, off)[0]

@@ -199,12 +199,6 @@ def estimate_from_cdr(data: bytes) -> tuple[int, float, float]:
     return ns, pos[i["interface_mean_k"]], pos[i["cushion_mean_k"]]
 
 
-def temperature_from_cdr(data: bytes) -> tuple[int, float]:
-    """Raw subscription: CDR bytes -> (stamp_ns, temperature [K]) (as :func:`temperature_k`)."""
-    ns, temp_c = cdr.parse_temperature(data)
-    return ns, float(temp_c) + KELVIN_OFFSET
-
-
 # -- temperatures ---------------------------------------------------------------------------
 
 def temperature_msg(temp_k: float, stamp_ns_: int, frame_id: str) -> Temperature:

@@ -93,11 +93,7 @@ def pin_process(cpu_index: int) -> int | None:
     if len(allowed) < 2:
         return None
     cpu = allowed[cpu_index % len(allowed)]
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setaffinity(int(tid), {cpu})
-        except (OSError, ValueError):
-            pass
+    set_process_affinity({cpu})
     return cpu
 
 
