@@ -58,7 +58,10 @@ def plot_field(field: dict, path: str | Path, title: str = "") -> Path:
     for r in _radii_mm(rf):                      # Ri, Rm, Re: where the outputs are taken
         ax.axvline(r, color="w", lw=0.6, ls=":", alpha=0.8)
     ax.text(rf.min() + 0.5, zf.min() + 0.4, "facing (disc mid-plane at bottom)", fontsize=7, color="w")
-    ax.text(rf.max() - 0.5, zp.max() - 1.5, "pressure plate", fontsize=7, color="w", ha="right")
+    rp = field["plate"][0][0] * 1e3
+    top = rp[zp >= zp.max() - 1e-9]             # label inside the thickest zone of the plate
+    ax.text(0.5 * (top.min() + top.max()), 0.5 * zp.max(), "pressure plate", fontsize=7, color="k",
+            ha="center", va="center")
     ax.set_xlabel("r [mm]")
     ax.set_aspect(2.0)                           # z drawn 2x: the 3.5 mm facing stays readable
     ax.set_ylabel("z [mm, drawn 2x] (friction surface z = 0)")

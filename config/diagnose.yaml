@@ -48,7 +48,7 @@ diagnose_node:
       h_hi_w_m2k: 200.0         # [W/(m^2 K)] highest h (strongly ventilated bell housing)
     generator:
       sample_period_s: 0.01       # [s] 100 Hz logging = the plant control period (plant.yaml sim.control_period_s)
-      default_recipe: "launch,heavy*4,hill_start,heavy*2"   # [-] 8 engagements; severe ones back to back pass 250 degC
+      default_recipe: "launch,heavy*3,hill_start*2,heavy"   # [-] 8 engagements; severe ones back to back pass 250 degC (nominal facing peak 592 K with the 2.5/6.8/5.1 mm plate; the earlier "launch,heavy*4,hill_start,heavy*2" reached 597 K with the 3/7/12 mm plate and reaches 714 K with this one)
       thermocouple_r_m: 0.0975    # [m] pressure-plate thermocouple near the mean friction radius
       thermocouple_z_m: 0.003     # [m] 3 mm below the plate friction surface (drilled blind hole)
       noise:

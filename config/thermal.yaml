@@ -20,15 +20,19 @@ thermal_node:
         density_kg_m3: 7250.0        # [kg/m^3] Table 1
         conductivity_w_mk: 48.0      # [W/(m K)] Table 1
         specific_heat_j_kgk: 540.0   # [J/(kg K)] Table 1
-      inner_overhang_m: 0.003        # [m] ring inner edge 3 mm inside the facing (typical cast plate, docs/thermal.md)
-      outer_overhang_m: 0.006        # [m] ring outer edge 6 mm outside the facing (typical cast plate, docs/thermal.md)
-      # Section identified from the paper's two headline figures (docs/thermal.md "Plate section"):
-      # the paper gives no drawing, only "a reduced thickness in the internal zone" (sec. 5.1).
-      # A thin inner lip keeps each slip's heat (430-450 K after five launch-1 cycles) while the
-      # mean radius, in the 7 mm zone, rises 30-35 K per slip, both with the plant's own heat.
-      # The production-like 5/8/12 mm section at [0.30, 0.60] gives 396 K (sweep in docs/thermal.md).
-      zone_edges_fraction: [0.35, 0.60]        # [-] radial zone edges (fractions of the ring span): inner lip = 16 mm of the 46.5 mm span
-      zone_thickness_m: [0.003, 0.007, 0.012]  # [m] 3 mm inner lip, 7 mm middle, 12 mm outer rim; fitted, docs/thermal.md
+      inner_overhang_m: 0.0055       # [m] ring inner edge 5.5 mm inside the facing; identified with the section (docs/thermal.md "Plate section")
+      outer_overhang_m: 0.0038       # [m] ring outer edge 3.8 mm outside the facing; identified with the section (docs/thermal.md "Plate section")
+      # Section identified from the paper's headline figures (docs/thermal.md "Plate section",
+      # bench/sweep_plate_section.py --identify): the paper gives no drawing, only "a reduced
+      # thickness in the internal zone" (sec. 5.1).  With the plant's own heat, launch 1 must rise
+      # 30-35 K per slip and reach 430-450 K after five cycles at the inner AND mean radius, launch 2
+      # rise 30-40 K and end hotter.  Those bands leave one family of sections: ~6.8 mm under most
+      # of the facing (its heat capacity keeps ~80 % of each rise) with a thin inner lip (the facing's
+      # inner edge would otherwise lose half its rise to the unheated overhang).  Smallest margin to
+      # the bands: 0.23 K (launch 2 rise <= 40 K).  Ring 1.08 kg; a production-like 5/8/12 mm
+      # section (1.88 kg) reaches 396 K with the same heat.
+      zone_edges_fraction: [0.30, 0.78]        # [-] radial zone edges (fractions of the ring span 72.0-118.8 mm): lip to 86.0 mm, middle to 108.5 mm
+      zone_thickness_m: [0.0025, 0.0068, 0.0051]  # [m] 2.5 mm inner lip, 6.8 mm middle, 5.1 mm outer zone; identified, docs/thermal.md
     interface:
       model: charron                 # [-] eq. (5), each body heated by its share (section 4); 'conjugate' = perfect contact
       partition_scale: 1.0           # [-] factor on Charron's gamma, 1 = eq. (5) (fit parameter for measured data)

@@ -9,6 +9,7 @@ import pytest
 from clutch_thermal import make_model
 from clutch_thermal.cli import run_flux
 from clutch_thermal.fe import FullThermalModel, assemble_contact_pair
+from clutch_thermal.geometry import build_geometry
 from clutch_thermal.flux import repeat_cycle, synthetic_launch
 from clutch_thermal.params import FacingRadii, load_thermal_params
 from clutch_thermal.rom import ReducedThermalModel
@@ -63,7 +64,9 @@ def test_rom_error_against_full_within_0p2_k_over_five_engagements(full_and_rom,
 
 
 def test_rom_reproduces_build_time_probes(params):
-    probes = np.array([[0.085, 0.003], [0.11, 0.005]])   # thermocouples in the pressure plate
+    # thermocouples in the pressure plate, half-way into its local thickness
+    r_tc = np.array([0.085, 0.11])
+    probes = np.column_stack([r_tc, 0.5 * build_geometry(params, RADII).plate_thickness_at(r_tc)])
     sys_ = assemble_contact_pair(params, RADII)
     full = FullThermalModel(params, RADII, DT, system=sys_)
     rom = ReducedThermalModel.build(params, RADII, DT, system=sys_, probes_rz=probes)

@@ -35,20 +35,24 @@ def _rises(s, key="interface_mean_k"):
 
 
 def test_launch1_interface_rises_30_to_35_k_per_slip_phase(launch1):
-    # paper sec. 5.1: "about 30-35 K" per slipping phase; tolerance: the stated band
-    r = _rises(launch1)
-    assert np.all((r >= 30.0) & (r <= 35.0)), r
+    # paper sec. 5.1: "about 30-35 K" per slipping phase; tolerance: the stated band, at the
+    # inner and the mean radius in every one of the five slips (the outer radius warms less)
+    for key in ("interface_inner_k", "interface_mean_k"):
+        r = _rises(launch1, key)
+        assert np.all((r >= 30.0) & (r <= 35.0)), (key, r)
 
 
 def test_launch1_reaches_430_to_450_k_after_five_engagements(launch1):
     # paper sec. 5.1 and sec. 6: "after only five repeated engagements the interface temperature
-    # can attain about 430-450 K"; tolerance: the stated band, on the hottest radius of the last
-    # engagement (the thin inner zone, sec. 5.1), and each engagement ends hotter than the last
+    # can attain about 430-450 K"; tolerance: the stated band, at the inner and the mean radius
+    # of the last engagement (the outer one warms less, sec. 5.1), and each engagement ends
+    # hotter than the last
     s = launch1
     keys = ("interface_inner_k", "interface_mean_k", "interface_outer_k")
     peaks = np.array([[s[k][s["engagement"] == e].max() for k in keys] for e in range(N_ENG)])
-    assert 430.0 <= peaks[-1].max() <= 450.0, peaks[-1]
-    assert np.argmax(peaks[-1]) == 0, peaks[-1]       # inner radius hottest
+    # both the inner and the mean radius reach the band; the inner one (thin zone) is hottest
+    assert np.all((peaks[-1][:2] >= 430.0) & (peaks[-1][:2] <= 450.0)), peaks[-1]
+    assert np.argmax(peaks[-1]) == 0, peaks[-1]
     assert np.all(np.diff(peaks.max(axis=1)) > 15.0), peaks.max(axis=1)
 
 
@@ -56,10 +60,13 @@ def test_launch2_rises_30_to_40_k_and_ends_hotter_than_launch1(launch1):
     # paper sec. 5.2: "the interface temperature rises of about 30-40 K" per engagement, more
     # heat than manoeuvre 1, "close to the critical value" after five; tolerance: the band
     s = _simulate("launch2")
+    for key in ("interface_inner_k", "interface_mean_k"):
+        r = _rises(s, key)
+        assert np.all((r >= 30.0) & (r <= 40.0)), (key, r)
     r = _rises(s)
-    assert np.all((r >= 30.0) & (r <= 40.0)), r
     assert np.all(r > _rises(launch1)), (r, _rises(launch1))
-    assert s["interface_inner_k"].max() > launch1["interface_inner_k"].max()
+    for key in ("interface_inner_k", "interface_mean_k"):
+        assert s[key].max() > launch1[key].max(), key
 
 
 def test_launch1_outer_radius_cooler_cushion_smoother_and_lagging(launch1):

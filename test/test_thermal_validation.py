@@ -41,8 +41,9 @@ def test_interface_rise_matches_two_semi_infinite_bodies_at_short_time():
 
 
 def _one_d_params():
+    # a uniform 5 mm plate (the test's own geometry, independent of the configured section)
     p = load_thermal_params()
-    t = p.plate.zone_thickness_m[0]
+    t = 0.005
     plate = dc.replace(p.plate, inner_overhang_m=0.0, outer_overhang_m=0.0,
                        zone_thickness_m=(t,) * len(p.plate.zone_thickness_m))
     return dc.replace(p, convection_w_m2k=0.0, plate=plate), t
