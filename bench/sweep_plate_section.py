@@ -11,8 +11,8 @@ rise must stay in the plate until the next slip.  This script
   model for a list of sections and prints, per section, the rise per slip at Ri / Rm / Re,
   the peaks after five engagements, launch 2 and the ring mass (markdown table,
   docs/thermal.md "Plate section");
-* with ``--identify``, searches the three-zone section (zone thicknesses, zone edges, overhangs)
-  that maximises the smallest margin to the paper's bands (scipy differential evolution, seeded,
+* with ``--identify``, searches the three-zone section (zone thicknesses, zone edges, overhangs;
+  the configured section is in the initial population) that maximises the smallest margin to the paper's bands (scipy differential evolution, seeded,
   ~10 min on 2 cores): launch 1 rises 30-35 K and peaks 430-450 K at Ri and Rm; launch 2 rises
   30-40 K there and ends hotter; the outer radius >= 10 K cooler; the up-shift cycle >= 15 K
   cooler.  The margins are printed for every row.
@@ -118,8 +118,14 @@ def identify(base, radii, fluxes, seed=4, maxiter=30):
         return -(m[0] + 0.1 * m[1])   # the smallest margin, then the next one
 
     bounds = [(2.5, 8), (3.5, 10), (5, 16), (0.1, 0.8), (0.05, 0.8), (1.5, 6), (1.5, 8)]
+    pp = base.plate
+    e, t = pp.zone_edges_fraction, pp.zone_thickness_m
+    x0 = None
+    if len(t) == 3:   # the configured section joins the initial population (clipped to the bounds)
+        x0 = np.clip([t[0] * 1e3, t[1] * 1e3, t[2] * 1e3, e[0], e[1] - e[0],
+                      pp.inner_overhang_m * 1e3, pp.outer_overhang_m * 1e3], *np.array(bounds).T)
     res = differential_evolution(objective, bounds, maxiter=maxiter, popsize=8, seed=seed, workers=2,
-                                 updating="deferred", polish=False, tol=1e-8)
+                                 updating="deferred", polish=False, tol=1e-8, x0=x0)
     return section_params(base, *unpack(res.x)), res
 
 

@@ -48,7 +48,7 @@ diagnose_node:
       h_hi_w_m2k: 200.0         # [W/(m^2 K)] highest h (strongly ventilated bell housing)
     generator:
       sample_period_s: 0.01       # [s] 100 Hz logging = the plant control period (plant.yaml sim.control_period_s)
-      default_recipe: "launch,heavy*3,hill_start*2,heavy"   # [-] 8 engagements; severe ones back to back pass 250 degC (nominal facing peak 592 K with the 2.5/6.8/5.1 mm plate; the earlier "launch,heavy*4,hill_start,heavy*2" reached 597 K with the 3/7/12 mm plate and reaches 714 K with this one)
+      default_recipe: "launch,heavy*3,hill_start*2,heavy"   # [-] 7 engagements; severe ones back to back pass 250 degC (nominal facing peak 592 K with the 2.5/6.8/5.1 mm plate; the earlier 8-engagement "launch,heavy*4,hill_start,heavy*2" reached 597 K with the 3/7/12 mm plate and reaches 714 K with this one)
       thermocouple_r_m: 0.0975    # [m] pressure-plate thermocouple near the mean friction radius
       thermocouple_z_m: 0.003     # [m] 3 mm below the plate friction surface (drilled blind hole)
       noise:
@@ -137,10 +137,10 @@ diagnose_node:
         speed_m_s: 0.001           # [m/s] noise floor
         temp_k: 0.02               # [K] noise floor
       replay_accuracy:             # RMS error of the replay twin on noise-free nominal generated data (bench/bench_diagnose.py --accuracy), added to the noise in quadrature for the verdict
-        omega_rad_s: 0.031         # [rad/s] measured 0.017 (engine) / 0.031 (disc) with the default recipe, facing to 597 K, 3/7/12 mm plate, twisted-shaft start state (was 0.025 / 0.054 with untwisted starts)
+        omega_rad_s: 0.031         # [rad/s] measured 0.010 (engine) / 0.019 (disc) with the default recipe and the 2.5/6.8/5.1 mm plate (facing to 592 K); kept at the 0.017 / 0.031 of the previous recipe and 3/7/12 mm plate (facing to 597 K), which covers both (0.025 / 0.054 with untwisted starts)
         torque_nm: 0.5             # [N m] not compared on generated data (no torque channel); ~0.1 % of a launch torque
-        speed_m_s: 0.0007          # [m/s] measured 0.00068 (was 0.00099)
-        temp_k: 0.016              # [K] measured 0.0158 (plate thermocouple; was 0.023)
+        speed_m_s: 0.0007          # [m/s] measured 0.00041 (previous plate and recipe: 0.00068; untwisted starts 0.00099)
+        temp_k: 0.016              # [K] measured 0.0113 (previous plate and recipe: 0.0158; untwisted 0.023), plate thermocouple
       sensor_sigma:                # noise of a sensor that is not fitted yet (separating measurement)
         torque_nm: 1.5             # [N m] bench torque flange, 0.3 % of 500 N m
         temp_k: 0.3                # [K] type-K thermocouple

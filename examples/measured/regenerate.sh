@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Regenerates the example measured data set of docs/diagnose.md: eight launches (one flat,
-# six heavy-vehicle on 10 %, one hill start) with a hidden effect of seeded magnitude.
+# Regenerates the example measured data set of docs/diagnose.md: seven launches (one flat,
+# four heavy-vehicle on 10 %, two hill starts on 12 %) with a hidden effect of seeded magnitude.
 # The effect is written to launches_truth.json, never into the data file.
 set -eu
 here="$(cd "$(dirname "$0")" && pwd)"
