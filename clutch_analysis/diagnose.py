@@ -14,8 +14,8 @@ Method (``docs/diagnose.md`` is the user documentation):
    error they remove on *held-out* engagements (leave-one-engagement-out), gated by the
    BIC improvement and by residual whiteness (Ljung-Box), not by the fit error.
    Greedy forward selection adds a second cause when it explains a further share (pool
-   ranked by matching pursuit on the current residual; joint fits also start from the
-   best point of a Sobol design of the joint box, :func:`_design_start`).
+   ranked by matching pursuit on the current residual; a joint fit starts from the best
+   of the plain starts and a Sobol design of the joint box, :func:`_design_start`).
 4. *Confusion*: two candidates whose held-out scores tie and whose fitted corrections
    correlate explain the same residual; the unmeasured channel on which their fitted
    models differ most (in sensor sigmas) is the measurement that separates them.
@@ -34,10 +34,13 @@ itself (:func:`noise_sigma`), so a model that is right leaves ``r`` ~ N(0, 1), w
   ``x[i+1] - 2 x[i] + x[i-1]`` has standard deviation ``sqrt(6) s``; the median absolute
   deviation (times 1.4826, the normal consistency constant) makes it robust to the few
   kinks of lock-up.
-* :func:`fit_bounded` - bounded nonlinear least squares (``scipy.optimize.least_squares``,
-  dogbox trust region) with a batched forward-difference Jacobian; parameter
-  covariance ``s^2 (J^T J)^-1`` with ``s^2 = RSS / (m - p)`` (Seber & Wild, *Nonlinear
-  Regression*, 1989, sec. 2.1).
+* :func:`fit_bounded` - bounded nonlinear least squares: a batched trust-region
+  Levenberg-Marquardt method that evaluates a ladder of trust radii and the central-difference
+  stencil of every trial point in one model call (Moré, "The Levenberg-Marquardt algorithm:
+  implementation and theory", 1978; several trial points per iteration evaluated at once:
+  Byrd, Schnabel & Shultz, "Parallel quasi-Newton methods for unconstrained optimization",
+  Math. Programming 42, 1988); parameter covariance ``s^2 (J^T J)^-1`` with
+  ``s^2 = RSS / (m - p)`` (Seber & Wild, *Nonlinear Regression*, 1989, sec. 2.1).
 * :func:`leave_one_group_out` - held-out residuals, one group (engagement) left out at a
   time: every fold starts from the all-data fit and takes projected Gauss-Newton steps on
   the remaining groups (all folds batched in one model call per step).  One step is the
@@ -57,7 +60,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import stats
 
 from clutch_plant.config import ConfigError, load_section, param
 
@@ -136,58 +139,166 @@ def _fd_batch(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: np.ndarray) -> t
     return X, steps
 
 
+def _stencil(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Difference rows around ``x``: ``[x, x + s_i e_i (p), x - h_i e_i (interior i)]``.
+
+    ``s_i = +h_i``, or ``-h_i`` where ``x + h_i`` would leave the box; a coordinate whose
+    ``x - h_i`` also stays inside gets the central difference.  Returns the rows, ``s``
+    and the mask of central coordinates.
+    """
+    p = x.size
+    s = np.where(x + h > hi, -h, h)
+    central = (x + h <= hi) & (x - h >= lo)
+    X = [x[None]]
+    E = np.eye(p)
+    X.append(x[None] + E * s[:, None])
+    X.append(x[None] - (E * h[:, None])[central])
+    return np.concatenate(X), s, central
+
+
+def _jacobian(R: np.ndarray, s: np.ndarray, central: np.ndarray) -> np.ndarray:
+    """``J`` (m, p) from the residuals of :func:`_stencil` rows."""
+    p = s.size
+    J = ((R[1:1 + p] - R[0][None]) / s[:, None]).T
+    ci = np.flatnonzero(central)
+    if ci.size:
+        J[:, ci] = ((R[1 + ci] - R[1 + p:1 + p + ci.size]) / (2.0 * s[ci])[:, None]).T
+    return J
+
+
+def _lm_step(S: np.ndarray, b: np.ndarray, Vt: np.ndarray, radius: float) -> np.ndarray:
+    """Levenberg-Marquardt step ``v = -(A^T A + lam I)^-1 A^T r`` with the smallest ``lam >= 0``
+    for which ``|v| <= radius`` (Moré 1978), from the thin SVD ``A = U diag(S) Vt``, ``b = U^T r``."""
+    def step(lam):
+        return -(Vt.T @ (S * b / (S ** 2 + lam)))
+
+    v = step(0.0)
+    if np.linalg.norm(v) <= radius:
+        return v
+    # |v(lam)| falls monotonically with lam and |v(lam)| <= |A^T r| / lam: bisection in log lam
+    lam_hi = float(np.linalg.norm(S * b)) / radius
+    lam_lo = lam_hi * 1e-16
+    for _ in range(64):
+        mid = np.sqrt(lam_lo * lam_hi)
+        if np.linalg.norm(step(mid)) > radius:
+            lam_lo = mid
+        else:
+            lam_hi = mid
+        if lam_hi <= lam_lo * (1.0 + 1e-6):
+            break
+    return step(lam_hi)
+
+
 def fit_bounded(resid: BatchResidual, x0, lo, hi, scale, *, rel_step: float = 1e-3,
                 max_nfev: int = 30, rows: np.ndarray | None = None, xtol: float = 1e-6,
-                ftol: float = 1e-8) -> FitResult:
+                stop_sigma: float = 0.1, n_radii: int = 4, radius_factor: float = 4.0) -> FitResult:
     """Minimize ``||resid(x)[rows]||^2`` over ``lo <= x <= hi``.
 
-    ``resid`` is batched (see :data:`BatchResidual`), so the Jacobian costs one call with
-    ``p + 1`` rows.  ``scale`` is the typical size of each parameter (sets the difference
-    step ``rel_step * scale`` and the trust-region scaling).  ``rows`` selects the
-    residual entries that are fitted (default all).
+    ``resid`` is batched (see :data:`BatchResidual`); ``scale`` is the typical size of each
+    parameter (the difference step is ``rel_step * scale``, the trust region is a ball in
+    ``x / scale``).  ``rows`` selects the residual entries that are fitted (default all).
+
+    Batched trust-region Levenberg-Marquardt.  A batch row costs little next to a model call
+    (the replay: 1 row 0.7 s, 24 rows 1.0 s), so every call evaluates, for a ladder of
+    ``n_radii`` trust radii ``Delta * radius_factor^k`` (k = -1, 0, 1, ...), the
+    Levenberg-Marquardt step of that radius (Moré 1978) *together with the difference
+    stencil around each trial point*: the best trial that lowers the RSS is accepted and
+    its Jacobian is already known, so one call is one iteration (scipy's trust-region
+    methods pay one call per trial and another for the Jacobian).  The next ladder is
+    centred on the accepted step length; when no trial is lower the ladder moves below the
+    smallest radius tried.  The Jacobian uses central differences wherever the box allows
+    (one-sided at a bound): forward differences of ``rel_step`` = 1 % misread the direction
+    of a narrow curved valley (two interacting effects) by ~0.5 degree, enough to cut the
+    accepted steps.  A parameter at a bound whose gradient points out of the box is held.
+
+    Stops when the Gauss-Newton model predicts a further RSS reduction below
+    ``stop_sigma^2 s^2`` (``s^2 = RSS / (m - p)``: the optimum lies within ``stop_sigma``
+    standard errors of ``x``), when an accepted step gains less than that, when the step
+    is below ``xtol (xtol + |x / scale|)``, or after ``max_nfev`` model calls (``nfev`` of
+    the result counts calls; ``success`` is False only then).
     """
-    x0 = np.clip(np.asarray(x0, float), lo, hi)
     lo = np.asarray(lo, float)
     hi = np.asarray(hi, float)
-    scale = np.asarray(scale, float)
-    h = rel_step * scale
-    cache: dict[bytes, np.ndarray] = {}
-    nfev = [0]
+    D = np.asarray(scale, float)
+    x = np.clip(np.asarray(x0, float), lo, hi)
+    h = rel_step * D
+    p = x.size
+    calls = [0]
 
     def sel(R):
         return R if rows is None else R[..., rows]
 
-    def fun(x):
-        key = x.tobytes()
-        if key not in cache:
-            nfev[0] += 1
-            cache.clear()
-            cache[key] = sel(resid(x[None, :]))[0]
-        return cache[key]
+    def evaluate(points):
+        """Residual and Jacobian at every point, one model call."""
+        blocks = [_stencil(pt, lo, hi, h) for pt in points]
+        R = sel(resid(np.concatenate([b[0] for b in blocks])))
+        calls[0] += 1
+        out, off = [], 0
+        for Xs, s, central in blocks:
+            Rs = R[off:off + len(Xs)]
+            off += len(Xs)
+            out.append((Rs[0], _jacobian(Rs, s, central)))
+        return out
 
-    def jac(x):
-        X, steps = _fd_batch(x, lo, hi, h)
-        nfev[0] += 1
-        R = sel(resid(X))
-        cache.clear()
-        cache[x.tobytes()] = R[0]
-        return ((R[1:] - R[0][None, :]) / steps[:, None]).T
-
-    # 'dogbox' (rectangular trust regions, active set): candidates start at their nominal
-    # value, which often is a bound (a hook that is nominally 0); 'trf' creeps away from a
-    # bound in doubling steps there
-    sol = optimize.least_squares(fun, x0, jac=jac, bounds=(lo, hi), x_scale=scale, method="dogbox",
-                                 max_nfev=max_nfev, xtol=xtol, ftol=ftol, gtol=1e-8)
-    x = sol.x
-    r = fun(x)
-    J = jac(x)
-    m, p = J.shape
+    (r, J), = evaluate([x])
     rss = float(r @ r)
+    m = r.size
+    dof = max(m - p, 1)
+    radius = 1.0
+    success, message = False, "the maximum number of model calls is reached"
+    while calls[0] < max_nfev:
+        A = J * D[None, :]
+        g = A.T @ r
+        free = ~(((x <= lo) & (g > 0.0)) | ((x >= hi) & (g < 0.0)))
+        if not free.any():
+            success, message = True, "every parameter is held at a bound"
+            break
+        U, S, Vt = np.linalg.svd(A[:, free], full_matrices=False)
+        keep = S > S[0] * 1e-12
+        U, S, Vt = U[:, keep], S[keep], Vt[keep]
+        b = U.T @ r
+        if float(b @ b) <= stop_sigma ** 2 * rss / dof:
+            success, message = True, "the Gauss-Newton model predicts no further reduction"
+            break
+        u_norm = float(np.linalg.norm(x / D))
+        radii = radius * radius_factor ** (np.arange(n_radii) - 1.0)
+        trials: list[np.ndarray] = []
+        for rad in radii:
+            v = np.zeros(p)
+            v[free] = _lm_step(S, b, Vt, float(rad))
+            xt = np.clip(x + v * D, lo, hi)
+            if not np.array_equal(xt, x) and not any(np.array_equal(xt, t) for t in trials):
+                trials.append(xt)
+        if not trials:
+            success, message = True, "the step vanishes at the bounds"
+            break
+        res = evaluate(trials)
+        rs_ = np.array([float(rr @ rr) for rr, _ in res])
+        k = int(np.argmin(rs_))
+        if rs_[k] < rss:
+            step = float(np.linalg.norm((trials[k] - x) / D))
+            gain = rss - rs_[k]
+            x = trials[k]
+            r, J = res[k]
+            rss = float(rs_[k])
+            radius = max(step, 1e-12)
+            if gain <= stop_sigma ** 2 * rss / dof:
+                success, message = True, "the RSS gain of a step is below the tolerance"
+                break
+            if step <= xtol * (xtol + u_norm):
+                success, message = True, "the step is below xtol"
+                break
+        else:
+            radius = radii[0] / radius_factor ** (n_radii - 1)      # the next ladder ends below radii[0]
+            if radii[0] / radius_factor <= xtol * (xtol + u_norm):
+                success, message = True, "no lower RSS within xtol"
+                break
+    m, p = J.shape
     s2 = rss / max(m - p, 1)
     cov = s2 * np.linalg.pinv(J.T @ J)
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    return FitResult(x=x, std=std, cov=cov, rss=rss, m=m, r=r, jac=J, nfev=nfev[0],
-                     success=bool(sol.status > 0), message=str(sol.message))
+    return FitResult(x=x, std=std, cov=cov, rss=rss, m=m, r=r, jac=J, nfev=calls[0], success=success,
+                     message=message)
 
 
 def leave_one_group_out(resid: BatchResidual, fit: FitResult, groups: np.ndarray, lo, hi, scale, *,
@@ -302,11 +413,13 @@ class DiagnoseSettings:
     complete_score: float = param("-", "no further cause is sought when the first explains this share", 0.0, 1.0)
     max_pool: int = param("-", "further-cause trials per round (the remaining candidates that best explain "
                           "the current residual)", 1, 20)
-    joint_design_points: int = param("-", "space-filling sample size for the second start of a joint fit "
-                                     "(0 = start at the new cause's nominal value)", 0, 4096)
-    max_nfev: int = param("-", "model evaluations per fit", 2, 200)
+    joint_design_points: int = param("-", "space-filling sample of the joint box evaluated with the two plain "
+                                     "starts of a joint fit, the best row starts it (0 = the plain starts alone)",
+                                     0, 4096)
+    max_nfev: int = param("-", "model calls (batches) per fit", 2, 200)
     xtol: float = param("-", "least-squares step tolerance (relative)", 1e-12, 0.1)
-    ftol: float = param("-", "least-squares cost-change tolerance (relative)", 1e-12, 0.1)
+    stop_sigma: float = param("-", "a fit stops when the Gauss-Newton model puts the optimum within this many "
+                              "standard errors", 1e-6, 1.0)
     loeo_steps: int = param("-", "Gauss-Newton steps per left-out fold", 1, 10)
     rel_step: float = param("-", "finite-difference step / parameter scale", 1e-6, 0.5)
     lb_lags: int = param("-", "Ljung-Box lags", 1, 200)
@@ -332,8 +445,8 @@ def run_jobs(run_fn: Callable[[np.ndarray], np.ndarray], jobs: list[Callable]) -
 
     Every job runs in its own thread; ``evaluate(Theta)`` blocks until all live jobs are
     waiting, then one ``run_fn`` call on the stacked rows answers them all.  This lets
-    each candidate use ``scipy.optimize.least_squares`` unchanged while the replay is
-    paid once per round for all candidates.
+    each candidate run an ordinary sequential fit (:func:`fit_bounded`) while the replay
+    is paid once per round for all candidates.
     """
     cond = threading.Condition()
     pending: dict[int, np.ndarray] = {}
@@ -527,6 +640,10 @@ class Diagnosis:
         units = {k: v[2] for k, v in PARAM_PATHS.items()}
         return {"verdict": self.verdict,
                 "causes": [c.as_json(units) for c in self.causes],
+                # the selected causes fitted jointly (the values of the extended parameter files);
+                # "causes" holds each cause's own single fit
+                "extended": {p: {"value": v, "uncertainty": sd, "unit": units[p]}
+                             for p, (v, sd) in self.extended.items()},
                 "gain": self.gain,
                 "confusions": self.confusions,
                 "noise": self.noise,
@@ -583,33 +700,35 @@ def _score(ms_nom: np.ndarray, ms_c: np.ndarray) -> float:
     return float((np.sum(ms_nom) - np.sum(ms_c)) / excess)
 
 
-def _design_start(run_rows, theta0, idx, params, cur_x, bounds, fallback, n_points: int) -> np.ndarray:
-    """Best of a space-filling sample as the second start of a joint fit (stage 2).
+def _design_start(run_rows, theta0, idx, params, cur_x, bounds, starts, n_points: int) -> np.ndarray:
+    """Start of a joint fit (stage 2): the lowest-RSS row of ``starts`` and a space-filling sample.
 
     Two interacting effects can each do almost nothing alone and explain the data together;
     the first cause's single fit then over-attributes (its value is too large), and neither
-    "first cause as fitted + second at its single fit" nor "+ second at nominal" lies in the
-    joint optimum's basin.  So the joint box is sampled with a scrambled Sobol design (fixed
-    seed, deterministic): the current causes' parameters over their nominal-to-fitted span
-    widened by 25 % each side, the new cause's over its bounds; the sample, plus ``fallback``
-    (the new cause at nominal), is evaluated in one batch and the row with the smallest RSS
-    is returned.  Multi-start with a space-filling design:
-    Gyorgy & Kocsis 2011; Sobol sequences: scipy.stats.qmc.
+    "first cause as fitted + second at its single fit" nor "+ second at nominal" (``starts``)
+    need lie in the joint optimum's basin.  So the joint box is also sampled with a scrambled
+    Sobol design (fixed seed, deterministic): the current causes' parameters over their
+    nominal-to-fitted span widened by 25 % each side, the new cause's over its bounds; the
+    sample and ``starts`` are evaluated in one batch and the row with the smallest RSS is
+    returned.  Multi-start with a space-filling design: Gyorgy & Kocsis 2011; Sobol
+    sequences: scipy.stats.qmc.
     """
     from scipy.stats import qmc
 
     lo = np.array([getattr(bounds, p).lo for p in params], float)
     hi = np.array([getattr(bounds, p).hi for p in params], float)
-    k = len(cur_x)
-    nom = theta0[idx]
-    a = np.minimum(nom[:k], cur_x)
-    b = np.maximum(nom[:k], cur_x)
-    pad = 0.25 * (b - a)
-    box_lo = np.concatenate([np.maximum(a - pad, lo[:k]), lo[k:]])
-    box_hi = np.concatenate([np.minimum(b + pad, hi[:k]), hi[k:]])
-    m = 1 << max(1, int(np.ceil(np.log2(n_points))))
-    u = qmc.Sobol(d=len(params), scramble=True, seed=12345).random(m)[:n_points]
-    X = np.vstack([np.asarray(fallback, float)[None], box_lo + u * (box_hi - box_lo)])
+    X = np.clip(np.array(starts, float), lo, hi)
+    if n_points > 0:
+        k = len(cur_x)
+        nom = theta0[idx]
+        a = np.minimum(nom[:k], cur_x)
+        b = np.maximum(nom[:k], cur_x)
+        pad = 0.25 * (b - a)
+        box_lo = np.concatenate([np.maximum(a - pad, lo[:k]), lo[k:]])
+        box_hi = np.concatenate([np.minimum(b + pad, hi[:k]), hi[k:]])
+        m = 1 << max(1, int(np.ceil(np.log2(n_points))))
+        u = qmc.Sobol(d=len(params), scramble=True, seed=12345).random(m)[:n_points]
+        X = np.vstack([X, box_lo + u * (box_hi - box_lo)])
     Th = np.repeat(theta0[None], X.shape[0], axis=0)
     Th[:, idx] = X
     R = run_rows(Th)
@@ -690,7 +809,7 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
                 Th[:, idx] = X
                 return evaluate(Th)
             fit = fit_bounded(resid, x0, lo, hi, sc, rel_step=ds.rel_step, max_nfev=ds.max_nfev, xtol=ds.xtol,
-                              ftol=ds.ftol)
+                              stop_sigma=ds.stop_sigma)
             if _score(ref_ms, comp.per_channel_ms(fit.r)) < ds.min_score:
                 # cannot pass on held-out data what it misses on the fitted data: skip the folds
                 return fit, fit.r
@@ -798,21 +917,19 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
                     and not set(c.params) & set(cur_params)][:ds.max_pool]
             if not pool:
                 break
-            # two starts per candidate, the lower RSS is kept: its own single fit, and the best
-            # of a Sobol design of the joint box that includes the candidate at nominal (the
-            # current model itself; with joint_design_points = 0 that row alone).  A single fit
-            # biased by the first cause (e.g. at a bound) is a poor joint start.
+            # one start per candidate: the lowest-RSS row of a batch that holds the two plain
+            # starts - the current model with the candidate at its own single fit and at nominal -
+            # and a Sobol design of the joint box (joint_design_points = 0: the plain starts alone).
+            # A single fit biased by the first cause (e.g. at a bound) is a poor joint start; the
+            # fit from the chosen row converges (fit_bounded), so a second start only costs calls
             jobs = []
             for c in pool:
                 params = cur_params + list(c.params)
-                x_nom = np.concatenate([cur_x, theta0[[col[p_] for p_ in c.params]]])
-                if ds.joint_design_points > 0:
-                    x_nom = _design_start(run_rows, theta0, [col[p_] for p_ in params], params, cur_x,
-                                          bounds, x_nom, ds.joint_design_points)
-                for x0 in (np.concatenate([cur_x, c.x]), x_nom):
-                    jobs.append(make_job(params, x0, cur_ms))
-            res_all = run_jobs(run_rows, jobs)
-            res2 = [min(res_all[2 * k], res_all[2 * k + 1], key=lambda fr: fr[0].rss) for k in range(len(pool))]
+                starts = [np.concatenate([cur_x, c.x]), np.concatenate([cur_x, theta0[[col[p_] for p_ in c.params]]])]
+                x0 = _design_start(run_rows, theta0, [col[p_] for p_ in params], params, cur_x, bounds, starts,
+                                   ds.joint_design_points)
+                jobs.append(make_job(params, x0, cur_ms))
+            res2 = run_jobs(run_rows, jobs)
             best2 = None
             for c, (f, rh) in zip(pool, res2):
                 params = cur_params + list(c.params)
@@ -878,6 +995,10 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
     if not selected:
         notes.append("the replay disagrees with the measurement beyond the noise, but no candidate extension "
                      "explains it on held-out engagements (unexplained discrepancy)")
+    final = joint_fit if joint_fit is not None else (selected[0] if selected else None)
+    if final is not None and not final.fit_success:
+        notes.append(f"the fit of {final.name} stopped at max_nfev = {ds.max_nfev} model calls before converging: "
+                     "its values may not be the optimum")
     return Diagnosis("discrepancy", causes, order, confusions, gain, noise, nominal, where, extended, comp, sims,
                      data.source, notes, timing)
 

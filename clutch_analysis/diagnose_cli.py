@@ -87,6 +87,9 @@ def summary(res) -> str:
             ps = ", ".join(f"{p} = {_fmt(x)} +- {_fmt(s)}" for p, x, s in zip(c.params, c.x, c.std))
             lines.append(f"  {c.name:20s} score {c.score:.3f}  dBIC {c.delta_bic:.0f}  whiteness "
                          f"{c.whiteness:.2f}  {ps}")
+        if len(res.extended) > len(res.causes[0].params):
+            lines.append("extended model (fitted jointly): "
+                         + ", ".join(f"{p} = {_fmt(v)} +- {_fmt(sd)}" for p, (v, sd) in res.extended.items()))
     for conf in res.confusions:
         sep = conf.get("separating_measurement") or {}
         lines.append(f"confused: {conf['causes'][0]} / {conf['causes'][1]} explain the same residual; "
@@ -206,6 +209,9 @@ def _markdown(res, figs, ext_files) -> str:
         if res.causes:
             for c in res.causes:
                 L.append(f"* **{c.name}** ({c.title})")
+            if res.extended:
+                L += ["", "Extended model (the selected causes fitted jointly, 1 sigma): "
+                      + "; ".join(f"{p} = {_fmt(v)} +- {_fmt(sd)}" for p, (v, sd) in res.extended.items())]
         else:
             L.append("No candidate explains the discrepancy on held-out engagements.")
         for conf in res.confusions:

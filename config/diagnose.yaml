@@ -123,10 +123,10 @@ diagnose_node:
       max_causes: 2                # [-] at most two causes are combined in the extended model
       complete_score: 0.99         # [-] no second cause is sought when the first removes 99 % of the above-noise held-out error
       max_pool: 3                  # [-] a second cause is tried among the three remaining candidates that best explain the current residual
-      joint_design_points: 128     # [-] Sobol sample of the joint box for the second start of a joint fit (one batch, ~1.5 s)
-      max_nfev: 10                 # [-] model evaluations per least-squares fit (each evaluation is one batch)
+      joint_design_points: 128     # [-] Sobol sample of the joint box, evaluated with the two plain starts in one batch (~2 s); the best row starts the joint fit
+      max_nfev: 25                 # [-] model calls per least-squares fit (each call is one batch: a ladder of trust radii with their difference stencils)
       xtol: 0.0001                 # [-] relative step tolerance: 1e-4 of a parameter is far below its uncertainty
-      ftol: 0.0001                 # [-] relative cost change at which a fit stops
+      stop_sigma: 0.1              # [-] a fit stops when the Gauss-Newton model puts the optimum within 0.1 standard errors (further RSS gain < 0.01 s^2)
       loeo_steps: 1                # [-] Gauss-Newton steps per left-out fold (1 = one-step approximation)
       rel_step: 0.01               # [-] finite-difference step as a fraction of the parameter scale
       lb_lags: 20                  # [-] Ljung-Box lags (0.2 s at 100 Hz)

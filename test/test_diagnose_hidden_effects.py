@@ -61,13 +61,26 @@ def test_nominal_data_gives_no_discrepancy_and_no_cause(tmp_path, capsys):
             assert v["ratio_to_noise"] < 1.3, ch
 
 
-def test_two_hidden_effects_are_both_ranked_on_top(tmp_path, capsys):
+def test_two_hidden_effects_are_both_ranked_on_top_and_fitted_jointly(tmp_path, capsys):
+    # actuator lag 0.078 s + fade 0.0022 1/K: each alone leaves the replay at the nominal error,
+    # the first cause's single fit over-attributes (fade 0.0070) and the joint optimum lies at
+    # the end of a narrow curved valley (fade x lag about constant).  A joint fit that stops
+    # early lands far along the valley (0.043 s / 0.0038 1/K with the former 10-evaluation
+    # dogbox fit); the converged fit is 0.01 % / 0.05 % from the truth.  2 % is far outside
+    # both the statistical error and the replay's own bias (the fitted fade sits 4.7 stated
+    # sigmas from the truth: the uncertainty does not cover the replay twin's error), and
+    # far inside the valley's span.
     st = load_generator_settings()
     rng = np.random.default_rng(0)
     effects = {**draw_effect("actuator_lag", rng, st), **draw_effect("friction_fade", rng, st)}
     path, _ = _write(tmp_path, effects, seed=100)
     res = _diagnose(path, capsys)
     assert {c["name"] for c in res["causes"][:2]} == {"actuator_lag", "friction_fade"}
+    for p, v in effects.items():
+        assert res["extended"][p]["value"] == pytest.approx(v, rel=0.02), (p, res["extended"])
+    for ch, g in res["gain"].items():
+        # the joint model predicts held-out engagements within the verdict's 1.3 x noise
+        assert g["heldout_rmse_after"] < 1.3 * g["noise_sigma"], (ch, g)
 
 
 def test_confounded_pair_is_flagged_with_the_measurement_that_separates_it(tmp_path, capsys):

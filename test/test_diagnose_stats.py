@@ -42,6 +42,23 @@ def test_bounded_fit_stops_at_the_bound_when_the_truth_is_outside():
     assert fit.x[1] == pytest.approx(1.0, abs=1e-6)
 
 
+def test_bounded_fit_walks_a_curved_valley_in_few_model_calls():
+    # Rosenbrock's valley as least squares, r = (10 (y - x^2), 1 - x), from the classic start
+    # (-1.2, 1): every model call holds the trust-radius ladder with the difference stencils,
+    # so the walk round the parabola takes 17 calls (scipy's dogbox with forward differences,
+    # one call per trial and one per Jacobian: 38); optimum (1, 1) exactly
+    calls = []
+
+    def resid(X):
+        calls.append(len(X))
+        return np.column_stack([10.0 * (X[:, 1] - X[:, 0] ** 2), 1.0 - X[:, 0]])
+
+    fit = fit_bounded(resid, [-1.2, 1.0], [-5.0, -5.0], [5.0, 5.0], [1.0, 1.0], max_nfev=40)
+    assert fit.success
+    np.testing.assert_allclose(fit.x, [1.0, 1.0], atol=1e-6)
+    assert fit.nfev == len(calls) <= 20
+
+
 def test_one_gauss_newton_step_equals_exact_refit_for_a_linear_model():
     rng = np.random.default_rng(3)
     m = 120
