@@ -103,19 +103,28 @@ SECTIONS = [  # (edges, thicknesses [mm], inner overhang [mm], outer overhang [m
 ]
 
 
+def _unpack(v):
+    t1, t2, t3, e1, w2, oi, oo = v
+    return (e1, min(e1 + w2, 0.97)), (t1 * 1e-3, t2 * 1e-3, t3 * 1e-3), oi * 1e-3, oo * 1e-3
+
+
+class _Objective:
+    """Minus the smallest margin (then 0.1 x the next one); a module-level class so that the
+    worker processes of differential evolution can unpickle it."""
+
+    def __init__(self, base, radii, fluxes):
+        self.base, self.radii, self.fluxes = base, radii, fluxes
+
+    def __call__(self, v):
+        try:
+            m = np.sort(margins(evaluate(section_params(self.base, *_unpack(v)), self.radii, self.fluxes)))
+        except Exception:   # a section the mesher rejects (ValueError) or whose outputs skfem cannot locate
+            return 1e6
+        return -(m[0] + 0.1 * m[1])
+
+
 def identify(base, radii, fluxes, seed=4, maxiter=30):
     from scipy.optimize import differential_evolution
-
-    def unpack(v):
-        t1, t2, t3, e1, w2, oi, oo = v
-        return (e1, min(e1 + w2, 0.97)), (t1 * 1e-3, t2 * 1e-3, t3 * 1e-3), oi * 1e-3, oo * 1e-3
-
-    def objective(v):
-        try:
-            m = np.sort(margins(evaluate(section_params(base, *unpack(v)), radii, fluxes)))
-        except ValueError:
-            return 1e6
-        return -(m[0] + 0.1 * m[1])   # the smallest margin, then the next one
 
     bounds = [(2.5, 8), (3.5, 10), (5, 16), (0.1, 0.8), (0.05, 0.8), (1.5, 6), (1.5, 8)]
     pp = base.plate
@@ -124,9 +133,10 @@ def identify(base, radii, fluxes, seed=4, maxiter=30):
     if len(t) == 3:   # the configured section joins the initial population (clipped to the bounds)
         x0 = np.clip([t[0] * 1e3, t[1] * 1e3, t[2] * 1e3, e[0], e[1] - e[0],
                       pp.inner_overhang_m * 1e3, pp.outer_overhang_m * 1e3], *np.array(bounds).T)
-    res = differential_evolution(objective, bounds, maxiter=maxiter, popsize=8, seed=seed, workers=2,
-                                 updating="deferred", polish=False, tol=1e-8, x0=x0)
-    return section_params(base, *unpack(res.x)), res
+    fl = {k: {"q": np.asarray(d["q"])} for k, d in fluxes.items()}
+    res = differential_evolution(_Objective(base, radii, fl), bounds, maxiter=maxiter, popsize=8, seed=seed,
+                                 workers=2, updating="deferred", polish=False, tol=1e-8, x0=x0)
+    return section_params(base, *_unpack(res.x)), res
 
 
 def main(argv=None) -> int:
