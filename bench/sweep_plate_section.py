@@ -13,7 +13,7 @@ rise must stay in the plate until the next slip.  This script
   docs/thermal.md "Plate section");
 * with ``--identify``, searches the three-zone section (zone thicknesses, zone edges, overhangs;
   the configured section is in the initial population) that maximises the smallest margin to the paper's bands (scipy differential evolution, seeded,
-  ~10 min on 2 cores): launch 1 rises 30-35 K and peaks 430-450 K at Ri and Rm; launch 2 rises
+  ~13 min on 2 cores): launch 1 rises 30-35 K and peaks 430-450 K at Ri and Rm; launch 2 rises
   30-40 K there and ends hotter; the outer radius >= 10 K cooler; the up-shift cycle >= 15 K
   cooler.  The margins are printed for every row.
 """
@@ -141,7 +141,7 @@ def identify(base, radii, fluxes, seed=4, maxiter=30):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--identify", action="store_true", help="run the section identification (~10 min)")
+    ap.add_argument("--identify", action="store_true", help="run the section identification (~13 min on 2 cores)")
     ap.add_argument("--out", default="results/plate_section")
     a = ap.parse_args(argv)
     base = load_thermal_params()
