@@ -67,11 +67,12 @@ def synthetic_fluxes(dt, n_eng, area):
                     cycle_s=s + g) for k, (e, s, r, g) in spec.items()}
 
 
-def per_cycle_rise(y, n_eng):
+def per_cycle_rise(y, n_eng, column=1):
+    """Max minus start of each of the ``n_eng`` equal cycles of output ``column`` (1: Rm)."""
     n = len(y) // n_eng
     rises = []
     for k in range(n_eng):
-        seg = y[k * n:(k + 1) * n, 1]
+        seg = y[k * n:(k + 1) * n, column]
         rises.append(float(seg.max() - seg[0]))
     return rises
 

@@ -31,9 +31,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_thermal import plant_fluxes  # noqa: E402
+from bench_thermal import per_cycle_rise, plant_fluxes  # noqa: E402
 from clutch_thermal.cli import run_flux  # noqa: E402
 from clutch_thermal.fe import FullThermalModel  # noqa: E402
+from clutch_thermal.geometry import build_geometry  # noqa: E402
 from clutch_thermal.params import facing_radii_from_plant, load_thermal_params  # noqa: E402
 
 N_ENG = 5
@@ -49,10 +50,9 @@ def section_params(base, edges, thick_m, inner_overhang_m, outer_overhang_m):
 
 
 def ring_mass_kg(p, radii) -> float:
-    pp = p.plate
-    r_in, r_out = radii.inner_m - pp.inner_overhang_m, radii.outer_m + pp.outer_overhang_m
-    b = np.concatenate([[r_in], r_in + (r_out - r_in) * np.asarray(pp.zone_edges_fraction), [r_out]])
-    return float(pp.material.density_kg_m3 * np.pi * np.sum((b[1:] ** 2 - b[:-1] ** 2) * np.asarray(pp.zone_thickness_m)))
+    g = build_geometry(p, radii)
+    b = np.concatenate([[g.plate_inner_m], g.plate_zone_edges_m, [g.plate_outer_m]])
+    return float(p.plate.material.density_kg_m3 * np.pi * np.sum((b[1:] ** 2 - b[:-1] ** 2) * g.plate_zone_thickness_m))
 
 
 def evaluate(p, radii, fluxes):
@@ -61,8 +61,7 @@ def evaluate(p, radii, fluxes):
     out = {}
     for name, d in fluxes.items():
         y = run_flux(m, d["q"])
-        n = len(y) // N_ENG
-        rises = np.array([[y[k * n:(k + 1) * n, j].max() - y[k * n, j] for j in range(3)] for k in range(N_ENG)])
+        rises = np.column_stack([per_cycle_rise(y, N_ENG, j) for j in range(3)])
         out[name] = (rises, y[:, :3].max(axis=0))
     return out
 

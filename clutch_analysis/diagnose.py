@@ -128,27 +128,18 @@ class FitResult:
     message: str
 
 
-def _fd_batch(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rows [x, x + h_i e_i ...] with the step flipped where it would leave the bounds."""
-    p = x.size
-    steps = h.copy()
-    flip = x + steps > hi
-    steps[flip] = -steps[flip]
-    X = np.repeat(x[None, :], p + 1, axis=0)
-    X[1 + np.arange(p), np.arange(p)] += steps
-    return X, steps
-
-
-def _stencil(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _stencil(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, h: np.ndarray,
+             central_ok: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Difference rows around ``x``: ``[x, x + s_i e_i (p), x - h_i e_i (interior i)]``.
 
-    ``s_i = +h_i``, or ``-h_i`` where ``x + h_i`` would leave the box; a coordinate whose
-    ``x - h_i`` also stays inside gets the central difference.  Returns the rows, ``s``
-    and the mask of central coordinates.
+    ``s_i = +h_i``, or ``-h_i`` where ``x + h_i`` would leave the box; with ``central_ok`` a
+    coordinate whose ``x - h_i`` also stays inside gets the central difference (else all are
+    forward/one-sided: ``p + 1`` rows).  Returns the rows, ``s`` and the mask of central
+    coordinates.
     """
     p = x.size
     s = np.where(x + h > hi, -h, h)
-    central = (x + h <= hi) & (x - h >= lo)
+    central = (x + h <= hi) & (x - h >= lo) & central_ok
     X = [x[None]]
     E = np.eye(p)
     X.append(x[None] + E * s[:, None])
@@ -323,15 +314,10 @@ def leave_one_group_out(resid: BatchResidual, fit: FitResult, groups: np.ndarray
     R0, J = fit.r[None, :].repeat(G, axis=0), np.repeat(fit.jac[None], G, axis=0)
     for it in range(steps):
         if it > 0:
-            batch = []
-            st = []
-            for g in range(G):
-                Xg, s = _fd_batch(X[g], lo, hi, h)
-                batch.append(Xg)
-                st.append(s)
-            R = sel(resid(np.concatenate(batch))).reshape(G, p + 1, -1)
+            blocks = [_stencil(X[g], lo, hi, h, central_ok=False) for g in range(G)]
+            R = sel(resid(np.concatenate([b[0] for b in blocks]))).reshape(G, p + 1, -1)
             R0 = R[:, 0]
-            J = np.stack([((R[g, 1:] - R[g, 0][None]) / st[g][:, None]).T for g in range(G)])
+            J = np.stack([_jacobian(R[g], s, c) for g, (_, s, c) in enumerate(blocks)])
         for g, gid in enumerate(gids):
             keep = groups != gid
             Jg, rg = J[g][keep], R0[g][keep]
