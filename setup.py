@@ -13,7 +13,8 @@ package_name = "clutch_tcu"
 setup(
     name=package_name,
     version="0.1.0",
-    packages=find_packages(include=["clutch_plant*", "clutch_thermal*", "clutch_tcu*", "clutch_analysis*"]),
+    packages=find_packages(include=["clutch_core*", "clutch_plant*", "clutch_thermal*", "clutch_tcu*", "clutch_sim*",
+                                    "clutch_analysis*", "clutch_ros*", "clutch_cli*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -31,10 +32,10 @@ setup(
     python_requires=">=3.11",
     entry_points={
         "console_scripts": [
-            "clutch = clutch_tcu.cli:main",
-            "plant_node = clutch_plant.plant_node:main",
-            "tcu_node = clutch_tcu.tcu_node:main",
-            "thermal_node = clutch_thermal.thermal_node:main",
+            "clutch = clutch_cli.main:main",
+            "plant_node = clutch_ros.plant_node:main",
+            "tcu_node = clutch_ros.tcu_node:main",
+            "thermal_node = clutch_ros.thermal_node:main",
         ],
     },
 )

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 export HOME="${HOME:-$PWD}" ROS_LOG_DIR="${ROS_LOG_DIR:-$PWD/.ros_log}"
 for s in launch1 launch2 launch_upshift; do
   rm -rf "bags/$s"
-  .venv/bin/python -m clutch_tcu.cli run "$s" -n 5 --bag "bags/$s" --no-progress
+  .venv/bin/python -m clutch_cli.main run "$s" -n 5 --bag "bags/$s" --no-progress
 done
-.venv/bin/python -m clutch_tcu.cli analyze bags/launch1 bags/launch2 bags/launch_upshift --summary bags/summary.md > /dev/null
+.venv/bin/python -m clutch_cli.main analyze bags/launch1 bags/launch2 bags/launch_upshift --summary bags/summary.md > /dev/null
 cat bags/summary.md

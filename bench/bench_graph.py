@@ -13,7 +13,7 @@
 
 ``--repeats N`` alternates N pairs (simulate, graph) and prints each pair's ratio and the
 median; ``--trace`` adds the per-step critical path of the last graph run (DDS hops,
-controller, FE, publishing; ``CLUTCH_NODE_TRACE``, :mod:`clutch_tcu.ros.steptrace`) and the
+controller, FE, publishing; ``CLUTCH_NODE_TRACE``, :mod:`clutch_ros.steptrace`) and the
 CPU time per step of each process.
 
 The machine is shared: the figures are of this run; the ratio graph/simulate is the one
@@ -29,19 +29,20 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from clutch_tcu.tcu_params import load_tcu_params
+from clutch_sim.factory import make_thermal
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
 def _simulate(n: int):
     from clutch_plant.scenario import load_scenario, scenario_plant_params
-    from clutch_plant.simulate_cli import make_thermal
-    from clutch_plant.simulator import simulate
+    from clutch_sim.simulator import simulate
     from clutch_tcu.mmpc import MmpcController
 
     sc = load_scenario("launch1")
     pp = scenario_plant_params(sc)
-    ctrl = MmpcController(sc, pp)
+    ctrl = MmpcController(sc, pp, load_tcu_params())
     th = make_thermal("full", pp)[0]
     t0 = time.perf_counter()
     res = simulate(sc, pp, ctrl, th, n)
@@ -95,7 +96,7 @@ def _proc_cpu_s(pid: int) -> float:
 
 def _graph_once(n: int, tmp: Path, tag: str, trace_dir: Path | None = None):
     """One lockstep run; -> (run_graph result, CPU ms per step of each process while stepping)."""
-    from clutch_tcu.ros.run_cli import run_graph
+    from clutch_ros.graph_run import run_graph
 
     cpu = {}
 
@@ -134,7 +135,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     os.environ.setdefault("HOME", tempfile.gettempdir())
     os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.environ["HOME"], ".ros", "log"))
-    from clutch_tcu.ros.run_cli import run_graph
+    from clutch_ros.graph_run import run_graph
 
     n = 1 if args.quick else 5
     n_rt = 1 if args.quick else 8
@@ -174,7 +175,7 @@ def main(argv=None) -> int:
                   + ", simulate " + " / ".join(f"{s:.1f}x" for _, s in ratios)
                   + f"; median ratio graph/simulate {statistics.median(g / s for g, s in ratios):.3f}")
         if args.trace:
-            from clutch_tcu.ros.steptrace import critical_path
+            from clutch_ros.steptrace import critical_path
             print("\n   per-step critical path of the last graph run (us; CPU = thread CPU time):")
             for label, p50, mean, p90 in critical_path(tmp / "trace"):
                 print(f"   {label:55s} p50 {p50:7.1f}  mean {mean:7.1f}  p90 {p90:7.1f}")

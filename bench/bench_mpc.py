@@ -33,9 +33,10 @@ import numpy as np
 
 from clutch_plant.lumped_thermal import LumpedThermalModel
 from clutch_plant.scenario import load_scenario, scenario_plant_params
-from clutch_plant.simulator import simulate
+from clutch_sim.simulator import simulate
 from clutch_tcu import qp as qpmod
 from clutch_tcu.mmpc import MmpcController
+from clutch_analysis.metrics import engagement_metrics
 
 
 def _pct(a, p):
@@ -188,7 +189,7 @@ def main(argv=None) -> int:
     print(f"    OSQP iterations p50 {_pct(it, 50):.0f} p99 {_pct(it, 99):.0f} max {it.max()}; "
           f"fallbacks {ctrl.all_fallbacks}; matrix updates "
           + ", ".join(f"{k} {m.n_matrix_updates}" for k, m in bank.members.items()))
-    for e in res.engagements:
+    for e in engagement_metrics(res.series):
         print(f"    engagement {e['engagement']}: slip {e['slip_time_s']:.2f} s, "
               f"jerk {e['lockup_jerk_m_s3']:.2f} m/s^3, tracking rms {e.get('tracking_rms_rad_s', float('nan')):.2f} rad/s")
 

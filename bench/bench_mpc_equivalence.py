@@ -4,7 +4,7 @@ Run: ``PYTHONPATH=. .venv/bin/python bench/bench_mpc_equivalence.py --old /tmp/m
 
 ``--old DIR`` holds a copy of the ``clutch_tcu`` package taken before a change (and,
 optionally, ``DIR/clutch_model.py``, the matching ``clutch_plant/clutch_model.py``).
-Each closed loop (``clutch_plant.simulator.simulate`` + lumped thermal model, as
+Each closed loop (``clutch_sim.simulator.simulate`` + lumped thermal model, as
 ``bench/bench_mpc.py``) runs in its own subprocess: ``old`` with ``DIR`` first on
 ``sys.path`` (so ``import clutch_tcu`` is the copy), ``new`` with the source tree.
 
@@ -34,6 +34,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from clutch_tcu.tcu_params import load_tcu_params
 
 REPO = Path(__file__).resolve().parent.parent
 COMPARED = ("actuator_pos_cmd_m", "engine_torque_cmd_nm", "omega_engine_rad_s",
@@ -58,14 +59,14 @@ def _worker(which: str, old_dir: str, scenario: str, engagements: int, out: str)
     import clutch_tcu
     from clutch_plant.lumped_thermal import LumpedThermalModel
     from clutch_plant.scenario import load_scenario, scenario_plant_params
-    from clutch_plant.simulator import simulate
+    from clutch_sim.simulator import simulate
     from clutch_tcu import mmpc
 
     assert Path(clutch_tcu.__file__).resolve().parent.parent == (
         Path(old_dir).resolve() if which == "old" else REPO), clutch_tcu.__file__
     sc = load_scenario(scenario)
     pp = scenario_plant_params(sc)
-    ctrl = mmpc.MmpcController(sc, pp)
+    ctrl = mmpc.MmpcController(sc, pp, load_tcu_params())
     iters, oks, cpu, wall = [], [], [], []
     orig = ctrl.bank.step
     orig_reset = ctrl.reset
@@ -151,12 +152,12 @@ def _paired_again(engagements: int):
     import clutch_tcu_old.mmpc as old_mmpc
     from clutch_plant.lumped_thermal import LumpedThermalModel
     from clutch_plant.scenario import load_scenario, scenario_plant_params
-    from clutch_plant.simulator import simulate
+    from clutch_sim.simulator import simulate
     from clutch_tcu import mmpc
 
     sc = load_scenario("launch1")
     pp = scenario_plant_params(sc)
-    twin = _Twin(old_mmpc.MmpcController(sc, pp), mmpc.MmpcController(sc, pp))
+    twin = _Twin(old_mmpc.MmpcController(sc, pp, load_tcu_params()), mmpc.MmpcController(sc, pp, load_tcu_params()))
     simulate(sc, pp, twin, LumpedThermalModel(pp, pp.sim.control_period_s), engagements)
     twin.reset()
     return np.asarray(twin.cpu_old), np.asarray(twin.cpu_new), twin.max_diff

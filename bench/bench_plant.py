@@ -28,9 +28,11 @@ from clutch_plant import clutch_model as cm  # noqa: E402
 from clutch_plant.lumped_thermal import LumpedThermalModel  # noqa: E402
 from clutch_plant.plant import Plant  # noqa: E402
 from clutch_plant.scenario import load_scenario, scenario_plant_params  # noqa: E402
-from clutch_plant.simulator import simulate  # noqa: E402
+from clutch_sim.simulator import simulate  # noqa: E402
 from clutch_tcu.controllers import make_controller  # noqa: E402
-from clutch_tcu.interface import ClutchTemps  # noqa: E402
+from clutch_core.interface import ClutchTemps  # noqa: E402
+from clutch_analysis.metrics import engagement_metrics
+from clutch_plant.params import facing_radii  # noqa: E402
 
 
 def best_of(fn, n=3):
@@ -53,12 +55,12 @@ def bench_batch():
     sim_s = float(res.series["t_s"][-1])
     print(f"launch1 x5, baseline + lumped thermal: {sim_s:.2f} s simulated in {wall:.3f} s "
           f"-> real-time factor {sim_s / wall:.0f}x (target >= 200x)")
-    print(f"  energy per engagement {res.engagements[0]['energy_j'] / 1e3:.2f} kJ, "
+    print(f"  energy per engagement {engagement_metrics(res.series)[0]['energy_j'] / 1e3:.2f} kJ, "
           f"plant sub-steps {int(round(sim_s / pp.sim.substep_s))}, "
           f"{wall / (sim_s / pp.sim.substep_s) * 1e6:.1f} us per sub-step incl. controller")
     try:
         from clutch_thermal import make_model
-        th = make_model("full", dt_s=pp.sim.control_period_s, plant_params=pp)
+        th = make_model("full", facing_radii(pp), dt_s=pp.sim.control_period_s)
         wall_fe, _ = best_of(lambda: run(th), n=1)
         print(f"launch1 x5, baseline + FE thermal (clutch_thermal 'full'): {wall_fe:.3f} s "
               f"-> real-time factor {sim_s / wall_fe:.0f}x")

@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bench_thermal.py [--out results/bench_thermal] [--synthetic]
 
-Heat input: the plant's own manoeuvres (clutch_plant.simulator.simulate with the baseline
+Heat input: the plant's own manoeuvres (clutch_sim.simulator.simulate with the baseline
 controller and the full FE model closed loop, 5 engagements); the recorded per-pair flux is
 then replayed open loop into the full model and the ROM.  ``--synthetic`` uses the
 development stand-in fluxes instead (clutch_thermal.flux.synthetic_launch).
@@ -23,19 +23,20 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from clutch_thermal import make_model  # noqa: E402
-from clutch_thermal.cli import run_flux  # noqa: E402
+from clutch_cli.thermal import run_flux  # noqa: E402
 from clutch_thermal.fe import FullThermalModel, assemble_contact_pair  # noqa: E402
 from clutch_thermal.flux import repeat_cycle, synthetic_launch  # noqa: E402
-from clutch_thermal.params import facing_radii_from_plant, load_thermal_params  # noqa: E402
+from clutch_plant.params import facing_radii
+from clutch_thermal.params import load_thermal_params  # noqa: E402
 from clutch_thermal.rom import ReducedThermalModel  # noqa: E402
+from clutch_plant.params import load_plant_params  # noqa: E402
 
 MANOEUVRES = ("launch1", "launch2", "launch_upshift")
 
 
 def plant_fluxes(dt, n_eng):
-    from clutch_plant.params import load_plant_params
     from clutch_plant.scenario import load_scenario, scenario_plant_params
-    from clutch_plant.simulator import simulate
+    from clutch_sim.simulator import simulate
     from clutch_tcu.controllers import make_controller
     out = {}
     for name in MANOEUVRES:
@@ -45,7 +46,7 @@ def plant_fluxes(dt, n_eng):
             print(f"  {name}: not available ({exc})")
             continue
         pp = scenario_plant_params(sc)
-        th = make_model("full", dt_s=dt, plant_params=pp)
+        th = make_model("full", facing_radii(pp), dt_s=dt)
         ctrl = make_controller("baseline", sc, pp)
         t0 = time.perf_counter()
         res = simulate(sc, pp, ctrl, th, n_eng)
@@ -98,7 +99,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     p = load_thermal_params()
     dt = p.dt_s
-    radii = facing_radii_from_plant()
+    radii = facing_radii(load_plant_params())
     print(f"facing radii {radii.inner_m} / {radii.outer_m} m (plant), dt {dt} s")
     fl = synthetic_fluxes(dt, a.engagements, radii.area_m2) if a.synthetic else plant_fluxes(dt, a.engagements)
     report = {"dt_s": dt, "source": "synthetic" if a.synthetic else "plant", "manoeuvres": {}}
@@ -135,7 +136,7 @@ def main(argv=None):
     rom = ReducedThermalModel.build(p, radii, dt, system=sys_)
     t_build = time.perf_counter() - t0
     pod = ReducedThermalModel.build(p, radii, dt, system=sys_, method="pod", training_flux_w_m2=q1)
-    from clutch_thermal.figures import plot_field, plot_temperatures
+    from clutch_analysis.thermal_figures import plot_field, plot_temperatures
     worst, worst_pod = 0.0, 0.0
     print(f"ROM: krylov({rom.info['krylov_order']}) + balanced truncation -> order {rom.order}, built in {t_build:.2f} s")
     for name, d in fl.items():

@@ -32,10 +32,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_thermal import per_cycle_rise, plant_fluxes  # noqa: E402
-from clutch_thermal.cli import run_flux  # noqa: E402
+from clutch_cli.thermal import run_flux  # noqa: E402
 from clutch_thermal.fe import FullThermalModel  # noqa: E402
 from clutch_thermal.geometry import build_geometry  # noqa: E402
-from clutch_thermal.params import facing_radii_from_plant, load_thermal_params  # noqa: E402
+from clutch_plant.params import facing_radii, load_plant_params
+from clutch_thermal.params import load_thermal_params  # noqa: E402
 
 N_ENG = 5
 MARGIN_NAMES = ("L1 rise >= 30", "L1 rise <= 35", "L1 peak >= 430", "L1 peak <= 450", "L2 rise >= 30",
@@ -144,7 +145,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="results/plate_section")
     a = ap.parse_args(argv)
     base = load_thermal_params()
-    radii = facing_radii_from_plant()
+    radii = facing_radii(load_plant_params())
     fluxes = plant_fluxes(base.dt_s, N_ENG)
     print("| section | L1 rise Ri / Rm / Re [K] | L1 peak Ri / Rm / Re [K] | L2 rise Ri / Rm [K] | L2 peak Ri / Rm [K] | ring [kg] | smallest margin [K] |")
     print("|---|---|---|---|---|---|---|")

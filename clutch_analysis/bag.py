@@ -2,8 +2,8 @@
 
 Only the bag is read (``rosbags``; no simulation, no ROS installation needed).  The
 series has one sample per control period ``j`` at the END of the period, like
-:func:`clutch_plant.simulator.simulate` (layout of the topics:
-:mod:`clutch_tcu.ros.topics`):
+:func:`clutch_sim.simulator.simulate` (layout of the topics:
+:mod:`clutch_core.topics`):
 
 * truth samples (``truth/*``) stamped ``t_{j+1} = (j+1) dt``;
 * the command of period ``j`` (``commands``) stamped ``t_j``;
@@ -17,7 +17,7 @@ this module adds what only a graph run has: the observer's error, missed deadlin
 commands that never arrived and the nodes' fault reports on ``diagnostics``.
 
 A bag that cannot be read (missing, truncated, corrupt, not a graph run) raises
-:class:`clutch_plant.config.ConfigError` with one line.
+:class:`clutch_core.config.ConfigError` with one line.
 """
 
 from __future__ import annotations
@@ -28,7 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
+from clutch_core import topics as T
+from clutch_analysis.metrics import engagement_metrics
+from clutch_core.units import KELVIN_OFFSET
 
 __all__ = ["BagData", "read_bag", "bag_series", "analyze_bag", "raw_messages"]
 
@@ -86,7 +89,6 @@ def read_bag(path) -> BagData:
     import yaml
     from rosbags.typesys import Stores, get_typestore
 
-    from clutch_tcu.ros import topics as T
 
     path = Path(path)
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -135,8 +137,6 @@ def bag_series(tables: dict, dt_ns: int, radial_every: int = 1) -> dict:
     (``graph.radial_every_steps``); they are interpolated, but not across a gap of more
     than 2 N steps (a lost observer), which stays NaN like a missing mean-radius sample.
     """
-    from clutch_plant.simulator import MODE_CODES  # noqa: F401  (codes documented there)
-    from clutch_tcu.ros import topics as T
 
     drive = tables[T.TRUTH_DRIVELINE]
     stamps = np.array(sorted(drive), dtype=np.int64)
@@ -201,7 +201,6 @@ def _has_row(tab: dict, row: str) -> bool:
 
 def _temps_on_grid(tab: dict, stamps: np.ndarray, dt_ns: int, exact: bool, every: int) -> np.ndarray:
     """Temperature topic (degC per sensor_msgs/Temperature) -> K on the grid."""
-    from clutch_tcu.ros.topics import KELVIN_OFFSET
     if not tab:
         return np.full(stamps.size, np.nan)
     if exact:
@@ -232,7 +231,6 @@ def _clean(v):
 
 def analyze_bag(path) -> dict:
     """Per-engagement report of a graph run's bag (JSON-ready dict)."""
-    from clutch_analysis.metrics import engagement_metrics
 
     data = read_bag(path)
     s = data.series

@@ -39,8 +39,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clutch_plant.config import param
+from clutch_core.config import param
 from clutch_plant.plant import road_load_force_n, slip_step_geared
+from clutch_thermal.fe import assemble_contact_pair
+from clutch_thermal.params import charron_partition
+from clutch_thermal.rom import m_orthonormal_basis
+from clutch_plant.params import facing_radii
 
 __all__ = [
     "Bound", "CandidateBounds", "ParamSpec", "Candidate", "CANDIDATES", "candidate_names",
@@ -264,9 +268,6 @@ class ParametricThermal:
     def __init__(self, thermal, radii, dt_s: float, probes_rz=(), h_range=(5.0, 100.0), shifts_rad_s=None,
                  rel_tol=None):
         import dataclasses as dc
-        from clutch_thermal.fe import assemble_contact_pair
-        from clutch_thermal.params import charron_partition
-        from clutch_thermal.rom import m_orthonormal_basis
         from scipy.sparse.linalg import splu
         import scipy.sparse as sp
 
@@ -869,5 +870,4 @@ def _slip_step(te, tr, i, dt, je, j1, j2, k, c, we0, wc0, ww0, theta, cap, slope
 
 
 def _facing_radii(plant):
-    from clutch_thermal.params import FacingRadii
-    return FacingRadii(plant.clutch.r_inner_m, plant.clutch.r_outer_m)
+    return facing_radii(plant)

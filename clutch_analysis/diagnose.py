@@ -62,7 +62,14 @@ from typing import Callable
 import numpy as np
 from scipy import stats
 
-from clutch_plant.config import ConfigError, load_section, param
+from clutch_core.config import ConfigError, load_section, param
+from clutch_analysis.candidates import CandidateBounds, ReplaySettings
+from clutch_analysis.measured import default_config_path
+from clutch_analysis.candidates import PARAM_PATHS
+from clutch_analysis.candidates import CANDIDATES, PARAM_PATHS, BatchReplay
+from clutch_plant.params import load_plant_params
+from clutch_thermal.params import load_thermal_params
+from clutch_core.units import KELVIN_OFFSET, c_to_k
 
 __all__ = [
     "noise_sigma", "ljung_box", "information_criteria", "FitResult", "fit_bounded",
@@ -418,8 +425,6 @@ class DiagnoseSettings:
 
 def load_settings(path=None):
     """(DiagnoseSettings, ReplaySettings, CandidateBounds) from config/diagnose.yaml."""
-    from clutch_analysis.candidates import CandidateBounds, ReplaySettings
-    from clutch_analysis.measured import default_config_path
     p = path or default_config_path()
     return (load_section(p, "diagnose_node", DiagnoseSettings, key="diagnosis"),
             load_section(p, "diagnose_node", ReplaySettings, key="replay"),
@@ -622,7 +627,6 @@ class Diagnosis:
     timing: dict
 
     def as_json(self) -> dict:
-        from clutch_analysis.candidates import PARAM_PATHS
         units = {k: v[2] for k, v in PARAM_PATHS.items()}
         return {"verdict": self.verdict,
                 "causes": [c.as_json(units) for c in self.causes],
@@ -652,11 +656,10 @@ _PHASES = ("open", "slipping", "locked")
 
 def _where_table(comp: Comparison, r_nom: np.ndarray, sim_nom: dict, ds: DiagnoseSettings) -> list[dict]:
     """Residual (physical units) per channel x phase and per channel x facing-temperature range."""
-    from clutch_plant.params import C_TO_K
     rows = []
     phase = _phase_labels(comp.replay)
     temp = sim_nom["facing_temp_k"][0]
-    edges = [-np.inf] + [t + C_TO_K for t in ds.temp_bins_c] + [np.inf]
+    edges = [-np.inf] + [c_to_k(t) for t in ds.temp_bins_c] + [np.inf]
     for i, c in enumerate(comp.channels):
         sel = comp.chan_of == i
         ri = r_nom[sel] * comp.sigma[c]
@@ -670,9 +673,9 @@ def _where_table(comp: Comparison, r_nom: np.ndarray, sim_nom: dict, ds: Diagnos
         for lo, hi in zip(edges[:-1], edges[1:]):
             m = (temp[ti] >= lo) & (temp[ti] < hi)
             if m.sum() >= 5:
-                lab = (f"< {hi - C_TO_K:.0f} degC" if not np.isfinite(lo) else
-                       f">= {lo - C_TO_K:.0f} degC" if not np.isfinite(hi) else
-                       f"{lo - C_TO_K:.0f}-{hi - C_TO_K:.0f} degC")
+                lab = (f"< {hi - KELVIN_OFFSET:.0f} degC" if not np.isfinite(lo) else
+                       f">= {lo - KELVIN_OFFSET:.0f} degC" if not np.isfinite(hi) else
+                       f"{lo - KELVIN_OFFSET:.0f}-{hi - KELVIN_OFFSET:.0f} degC")
                 rows.append({"channel": c, "unit": _unit(c), "by": "facing_temp", "range": lab, "n": int(m.sum()),
                              "rmse": float(rms(ri[m])), "bias": float(np.mean(ri[m])),
                              "max_abs": float(np.max(np.abs(ri[m])))})
@@ -726,9 +729,6 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
     nominal ``plant`` / ``thermal`` parameters (default ``config/plant.yaml``,
     ``config/thermal.yaml``)."""
     import time
-    from clutch_analysis.candidates import CANDIDATES, PARAM_PATHS, BatchReplay
-    from clutch_plant.params import load_plant_params
-    from clutch_thermal.params import load_thermal_params
 
     t_start = time.perf_counter()
     ds, rs, bounds = load_settings(config_path)

@@ -9,7 +9,7 @@
   over repeated engagements (Figs. 16, 18, 19), when present
 
 ``series`` is a mapping of 1-D arrays with the keys of
-:data:`clutch_plant.simulator.SERIES_KEYS` (``t_s``, ``omega_engine_rad_s``, ...).
+:data:`clutch_sim.simulator.SERIES_KEYS` (``t_s``, ``omega_engine_rad_s``, ...).
 """
 
 from __future__ import annotations

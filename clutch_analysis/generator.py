@@ -27,7 +27,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clutch_plant.config import ConfigError, load_section, param
+from clutch_core.config import ConfigError, load_section, param
+from clutch_analysis.measured import default_config_path
+from clutch_analysis.measured import MeasuredData
+from clutch_plant.params import load_plant_params
+from clutch_plant.plant import Plant
+from clutch_thermal.fe import FullThermalModel
+from clutch_thermal.params import load_thermal_params
+from clutch_plant.clutch_model import ClutchModel
+from clutch_plant.params import facing_radii
 
 __all__ = ["EFFECTS", "GeneratorSettings", "load_generator_settings", "draw_effect", "generate",
            "parse_recipe"]
@@ -130,7 +138,6 @@ class GeneratorSettings:
 
 
 def load_generator_settings(path=None) -> GeneratorSettings:
-    from clutch_analysis.measured import default_config_path
     return load_section(path or default_config_path(), "diagnose_node", GeneratorSettings, key="generator")
 
 
@@ -215,11 +222,6 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
     ``truth`` records them with the per-sample facing temperature (never written to the
     data file).
     """
-    from clutch_analysis.measured import MeasuredData
-    from clutch_plant.params import load_plant_params
-    from clutch_plant.plant import Plant
-    from clutch_thermal.fe import FullThermalModel
-    from clutch_thermal.params import FacingRadii, load_thermal_params
 
     st = settings or load_generator_settings()
     plant_nom = plant or load_plant_params()
@@ -235,7 +237,7 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
                           f"period {dt:g} s")
     nsub = pp.sim.substeps_per_period
     h = dt / nsub
-    radii = FacingRadii(pp.clutch.r_inner_m, pp.clutch.r_outer_m)
+    radii = facing_radii(pp)
     th = FullThermalModel(tp, radii, dt)
     probe = np.array([[st.thermocouple_r_m, st.thermocouple_z_m]])
     dv = st.driver
@@ -246,7 +248,6 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
     y_closed = min(y_closed, pp.actuator.stroke_m)
     y_start = max(0.0, y_kiss - dv.pre_kiss_m)
     e = pp.engine
-    from clutch_plant.clutch_model import ClutchModel
     cm_nom = ClutchModel(plant_nom)
     rec: dict[str, list[float]] = {k: [] for k in (
         "t_s", "engagement", "omega_engine_rad_s", "omega_clutch_rad_s", "actuator_pos_m", "engine_torque_nm",

@@ -45,7 +45,7 @@ from typing import Iterable
 
 import numpy as np
 
-from clutch_plant.config import ConfigError, config_dir, load_section, param, read_text
+from clutch_core.config import ConfigError, config_dir, load_section, param, read_text
 
 __all__ = [
     "REQUIRED", "OPTIONAL", "UNIT_HINTS", "MeasuredLimits", "ChannelLimits", "MeasuredData",

@@ -15,14 +15,14 @@ geometry (see ``lumped_thermal`` in ``config/plant.yaml``); convection h = 20 W/
 to 298 K as in section 4.  Backward Euler, factored once for the fixed ``dt_s``.
 
 It has no radial resolution: inner, mean and outer temperatures of the
-:class:`~clutch_tcu.interface.ThermalState` are equal.
+:class:`~clutch_core.interface.ThermalState` are equal.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from clutch_tcu.interface import ThermalState
+from clutch_core.interface import ThermalState
 
 __all__ = ["LumpedThermalModel"]
 

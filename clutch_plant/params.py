@@ -1,7 +1,7 @@
 """Plant parameters: schema of ``config/plant.yaml`` (section ``plant_node``).
 
 Values and their sources live only in the YAML file; this module gives every field
-its unit, meaning and admissible range (:func:`clutch_plant.config.param`) and the
+its unit, meaning and admissible range (:func:`clutch_core.config.param`) and the
 cross-field checks (``_validate``).  Load with :func:`load_plant_params`; make a
 perturbed copy (diagnosis, tests) with ``dataclasses.replace``.
 
@@ -17,21 +17,18 @@ Conventions
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from clutch_plant.config import config_dir, load_section, param
+from clutch_core.config import config_dir, load_section, param
+from clutch_core.geometry import FacingRadii, annulus_area_m2, uniform_pressure_mean_radius_m
+from clutch_core.units import c_to_k
 
 __all__ = [
     "SimParams", "FrictionParams", "ClutchGeometry", "CushionParams", "ActuatorParams",
     "EngineParams", "DrivelineParams", "VehicleParams", "LumpedThermalParams",
-    "PlantParams", "load_plant_params", "default_plant_path", "C_TO_K",
-    "annulus_area_m2", "uniform_pressure_mean_radius_m",
+    "PlantParams", "load_plant_params", "default_plant_path", "facing_radii",
 ]
-
-C_TO_K = 273.15
-
 
 def _increasing(name: str, xs) -> None:
     for a, b in zip(xs, xs[1:]):
@@ -76,20 +73,8 @@ class FrictionParams:
 
     @property
     def f_table_temp_k(self) -> tuple[float, ...]:
-        return tuple(t + C_TO_K for t in self.f_table_temp_c)
+        return tuple(c_to_k(t) for t in self.f_table_temp_c)
 
-
-def annulus_area_m2(r_inner_m: float, r_outer_m: float) -> float:
-    """Area of one friction surface A = pi (R_e^2 - R_i^2) [m^2] (section 4: q = Q / 2 / A)."""
-    return math.pi * (r_outer_m ** 2 - r_inner_m ** 2)
-
-
-def uniform_pressure_mean_radius_m(r_inner_m: float, r_outer_m: float) -> float:
-    """R_m = 2/3 (R_e^3 - R_i^3) / (R_e^2 - R_i^2) [m]: the mean friction radius under a
-    uniform contact pressure (paper, text after eq. (3)).  The one definition, used by the
-    plant's ``ClutchGeometry`` and the thermal model's ``FacingRadii``."""
-    ri, re = r_inner_m, r_outer_m
-    return 2.0 / 3.0 * (re ** 3 - ri ** 3) / (re ** 2 - ri ** 2)
 
 
 @dataclass(frozen=True)
@@ -247,3 +232,10 @@ def default_plant_path() -> Path:
 def load_plant_params(path=None) -> PlantParams:
     """Load and validate ``plant_node`` of ``path`` (default ``config/plant.yaml``)."""
     return load_section(default_plant_path() if path is None else path, "plant_node", PlantParams)
+
+
+def facing_radii(plant_params: PlantParams) -> FacingRadii:
+    """The facing radii of ``plant_params`` as the thermal models take them (the one definition)."""
+    clutch = plant_params.clutch
+    # the loader has already checked 0 < r_inner_m < r_outer_m
+    return FacingRadii(float(clutch.r_inner_m), float(clutch.r_outer_m))

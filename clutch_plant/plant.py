@@ -52,7 +52,7 @@ import bisect
 import math
 
 from clutch_plant.clutch_model import model_for
-from clutch_tcu.interface import ClutchTemps, PlantCommand, PlantOutput, TcuMeasurement
+from clutch_core.interface import ClutchTemps, PlantCommand, PlantOutput, TcuMeasurement
 
 __all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m"]
 

@@ -18,7 +18,8 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from clutch_plant.config import ConfigError, config_dir, load_section, param
+from clutch_core.config import ConfigError, config_dir, load_section, param
+from clutch_plant.params import load_plant_params
 
 __all__ = ["EngineReferenceSpec", "LaunchSpec", "EngagedSpec", "UpshiftSpec", "BaselineGains",
            "Scenario", "load_scenario", "shipped_scenarios", "scenario_plant_params"]
@@ -131,7 +132,6 @@ def load_scenario(name_or_path) -> Scenario:
 
 def scenario_plant_params(scenario: Scenario):
     """The plant parameters the scenario points to (default ``config/plant.yaml``)."""
-    from clutch_plant.params import load_plant_params
     params = load_plant_params(scenario.plant_params_file or None)
     if scenario.launch.gear > params.n_gears or (scenario.upshift.enabled and scenario.upshift.gear > params.n_gears):
         raise ConfigError(f"{scenario.name}: launch.gear/upshift.gear: gearbox has {params.n_gears} gears")

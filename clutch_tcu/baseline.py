@@ -29,7 +29,7 @@ import math
 
 from clutch_plant.clutch_model import model_for
 from clutch_plant.plant import road_load_force_n
-from clutch_tcu.interface import ClutchTemps, TcuCommand, TcuMeasurement
+from clutch_core.interface import ClutchTemps, TcuCommand, TcuMeasurement
 from clutch_tcu.references import clutch_speed_reference, engine_speed_reference, slip_ramp
 
 __all__ = ["BaselineController"]
@@ -38,7 +38,7 @@ __all__ = ["BaselineController"]
 class BaselineController:
     name = "baseline"
 
-    def __init__(self, scenario, plant_params):
+    def __init__(self, scenario, plant_params, tcu_params=None):
         self.scenario = scenario
         self.params = plant_params
         self.cm = model_for(plant_params)

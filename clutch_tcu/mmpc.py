@@ -48,7 +48,7 @@ from clutch_plant.plant import road_load_force_n, road_load_slope_n_s_m
 from clutch_tcu.linearize import (NX, PHASE_LOCKED, PHASE_OPEN, PHASE_SLIP,
                                   DrivelineConstants, OperatingPoint, clutch_linearisation,
                                   continuous_model, discretise)
-from clutch_tcu.interface import ClutchTemps, TcuCommand, TcuMeasurement
+from clutch_core.interface import ClutchTemps, TcuCommand, TcuMeasurement
 from clutch_tcu.qp import LinearMpc, OsqpSettings
 from clutch_tcu.references import (clutch_speed_reference_values, engine_speed_reference_values,
                                    slip_ramp, smoothstep_values)
@@ -473,12 +473,11 @@ class MmpcController:
 
     name = "mmpc"
 
-    def __init__(self, scenario, plant_params, tcu_params: TcuParams | None = None, *,
+    def __init__(self, scenario, plant_params, tcu_params: TcuParams, *,
                  temperature_model: str = "estimate"):
-        from clutch_tcu.tcu_params import load_tcu_params
         self.scenario = scenario
         self.pp = plant_params
-        self.tp = tcu_params if tcu_params is not None else load_tcu_params()
+        self.tp = tcu_params
         self.bank = MpcBank(plant_params, self.tp, temperature_model=temperature_model,
                             grade_rad=scenario.road_grade_rad)
         self.dt_s = self.bank.dt_s
@@ -748,5 +747,5 @@ class MmpcAmbientController(MmpcController):
 
     name = "mmpc_ambient"
 
-    def __init__(self, scenario, plant_params, tcu_params: TcuParams | None = None):
+    def __init__(self, scenario, plant_params, tcu_params: TcuParams):
         super().__init__(scenario, plant_params, tcu_params, temperature_model="ambient")

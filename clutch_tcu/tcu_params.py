@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from clutch_plant.config import config_dir, load_section, param
+from clutch_core.config import config_dir, load_section, param
 
 __all__ = ["OsqpParams", "PhaseTuning", "PhaseBank", "IdleSoftParams", "SchedulerParams",
            "ModelParams", "TcuParams", "load_tcu_params", "default_tcu_path"]

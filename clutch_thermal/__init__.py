@@ -3,39 +3,40 @@
 Pure numpy/scipy/scikit-fem; no rclpy (only ``*_node`` modules may import it).
 
     from clutch_thermal import make_model
-    th = make_model("full")            # or "rom"; params from config/thermal.yaml
-    th.reset(); st = th.step(heat_flux_w_m2)   # -> clutch_tcu.interface.ThermalState
+    th = make_model("full", radii)     # or "rom"; params from config/thermal.yaml
+    th.reset(); st = th.step(heat_flux_w_m2)   # -> clutch_core.interface.ThermalState
 """
 
 from __future__ import annotations
 
-__all__ = ["make_model"]
+from clutch_core.geometry import FacingRadii
+from clutch_thermal.fe import FullThermalModel
+from clutch_thermal.params import ThermalParams, load_thermal_params
+from clutch_thermal.rom import ReducedThermalModel
+
+__all__ = ["make_model", "MODEL_KINDS"]
+
+#: the thermal models :func:`make_model` builds
+MODEL_KINDS = ("full", "rom")
 
 
-def make_model(kind: str = "full", params=None, dt_s: float | None = None, *, radii=None,
-               plant_params=None, interface_model: str | None = None, refine: float = 1.0,
+def make_model(kind: str, radii: FacingRadii, params: ThermalParams | None = None,
+               dt_s: float | None = None, *, interface_model: str | None = None, refine: float = 1.0,
                probes_rz=None):
     """Build a thermal model with the shape of docs/architecture.md.
 
     ``kind``: ``'full'`` (FE, :class:`clutch_thermal.fe.FullThermalModel`) or ``'rom'``
     (:class:`clutch_thermal.rom.ReducedThermalModel`, built from the same FE matrices).
     ``params``: :class:`clutch_thermal.params.ThermalParams` (``None``: config/thermal.yaml).
-    ``dt_s``: model step [s] (``None``: ``params.dt_s``).  ``radii``: a
-    :class:`clutch_thermal.params.FacingRadii`; ``None`` takes them from ``plant_params``
-    (``None``: config/plant.yaml), the one definition of the facing radii.
+    ``dt_s``: model step [s] (``None``: ``params.dt_s``).  ``radii``: the facing radii, a
+    :class:`clutch_core.geometry.FacingRadii` (the plant's: ``clutch_plant.params.facing_radii``).
     ``probes_rz``: extra (r, z) points the ROM must reproduce accurately (thermocouples).
     """
-    from .params import facing_radii_from_plant, load_thermal_params
-
     if params is None:
         params = load_thermal_params()
-    if radii is None:
-        radii = facing_radii_from_plant(plant_params)
     if kind == "full":
-        from .fe import FullThermalModel
         return FullThermalModel(params, radii, dt_s, refine=refine, interface_model=interface_model)
     if kind == "rom":
-        from .rom import ReducedThermalModel
         return ReducedThermalModel.build(params, radii, dt_s, refine=refine,
                                          interface_model=interface_model, probes_rz=probes_rz)
     raise ValueError(f"kind: must be 'full' or 'rom', got {kind!r}")

@@ -39,10 +39,11 @@ from scipy.sparse.linalg import splu
 from skfem import Basis, BilinearForm, ElementQuad1, FacetBasis, LinearForm, MeshLine, ElementLineP1, asm
 from skfem.helpers import dot, grad
 
-from clutch_tcu.interface import ThermalState
+from clutch_core.interface import ThermalState
 
-from .geometry import ContactPairGeometry, build_geometry
-from .params import FacingRadii, ThermalParams, charron_partition
+from clutch_thermal.geometry import ContactPairGeometry, build_geometry
+from clutch_core.geometry import FacingRadii
+from clutch_thermal.params import ThermalParams, charron_partition
 
 __all__ = [
     "mass_form", "stiffness_form", "robin_form", "robin_load", "CNStepper",

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from clutch_plant.config import ConfigError, read_text
+from clutch_core.config import ConfigError, read_text
 
 __all__ = ["read_flux_csv", "step_means", "synthetic_launch", "repeat_cycle"]
 

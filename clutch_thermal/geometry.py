@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from skfem import MeshQuad
 
-from .params import FacingRadii, ThermalParams
+from clutch_core.geometry import FacingRadii
+from clutch_thermal.params import ThermalParams
 
 __all__ = ["ContactPairGeometry", "BodyMesh", "build_geometry", "graded_nodes", "segment_nodes"]
 

@@ -1,10 +1,11 @@
 """Thermal model parameters: the schema of ``config/thermal.yaml`` (node ``thermal_node``).
 
 Values (with their unit and source) live only in the YAML file; these frozen dataclasses
-carry the schema (unit, meaning, range) through :func:`clutch_plant.config.param`.
+carry the schema (unit, meaning, range) through :func:`clutch_core.config.param`.
 
 The facing radii are *not* here: they are the plant's (``config/plant.yaml``, one
-definition), see :func:`facing_radii_from_plant`.
+definition); a thermal model is given them as a :class:`clutch_core.geometry.FacingRadii`
+(``clutch_plant.params.facing_radii``), so this package never imports the plant.
 """
 
 from __future__ import annotations
@@ -13,12 +14,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from clutch_plant.config import ConfigError, config_dir, load_section, param
-from clutch_plant.params import annulus_area_m2, uniform_pressure_mean_radius_m
+from clutch_core.config import config_dir, load_section, param
 
 __all__ = [
     "Material", "FacingParams", "PlateParams", "InterfaceParams", "MeshParams", "RomParams",
-    "ThermalParams", "load_thermal_params", "facing_radii_from_plant", "FacingRadii",
+    "ThermalParams", "load_thermal_params",
     "charron_partition",
 ]
 
@@ -151,35 +151,3 @@ def default_path() -> Path:
 def load_thermal_params(path: str | Path | None = None) -> ThermalParams:
     """Load ``thermal_node`` of ``path`` (default ``config/thermal.yaml``)."""
     return load_section(default_path() if path is None else path, "thermal_node", ThermalParams)
-
-
-@dataclass(frozen=True)
-class FacingRadii:
-    """Facing inner/outer radius [m] (the plant's definition) and the uniform-pressure mean radius."""
-
-    inner_m: float
-    outer_m: float
-
-    @property
-    def mean_m(self) -> float:
-        """R_m = 2/3 (Re^3 - Ri^3)/(Re^2 - Ri^2), section 2.3 (uniform pressure)."""
-        return uniform_pressure_mean_radius_m(self.inner_m, self.outer_m)
-
-    @property
-    def area_m2(self) -> float:
-        """Area of one friction surface pi (Re^2 - Ri^2) [m^2]."""
-        return annulus_area_m2(self.inner_m, self.outer_m)
-
-
-def facing_radii_from_plant(plant_params=None) -> FacingRadii:
-    """Facing radii taken from the plant parameters (config/plant.yaml), the one definition.
-
-    ``plant_params`` is a loaded ``clutch_plant.params.PlantParams``; ``None`` loads the
-    default file.
-    """
-    if plant_params is None:
-        from clutch_plant.params import load_plant_params
-        plant_params = load_plant_params()
-    clutch = plant_params.clutch
-    # the plant's loader has already checked 0 < r_inner_m < r_outer_m
-    return FacingRadii(float(clutch.r_inner_m), float(clutch.r_outer_m))

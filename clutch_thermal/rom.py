@@ -33,10 +33,11 @@ import scipy.linalg as sla
 from scipy.sparse.linalg import splu
 import scipy.sparse as sp
 
-from clutch_tcu.interface import ThermalState
+from clutch_core.interface import ThermalState
 
-from .fe import ContactPairSystem, FullThermalModel, assemble_contact_pair
-from .params import FacingRadii, ThermalParams
+from clutch_thermal.fe import ContactPairSystem, FullThermalModel, assemble_contact_pair
+from clutch_core.geometry import FacingRadii
+from clutch_thermal.params import ThermalParams
 
 _INF = float("inf")
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 from skfem import Basis, ElementQuad1, MeshQuad, asm
 
-from .fe import CNStepper, mass_form, stiffness_form
+from clutch_thermal.fe import CNStepper, mass_form, stiffness_form
 
 __all__ = ["nafems_t3", "two_body_semi_infinite_surface_rise", "two_layer_long_time"]
 

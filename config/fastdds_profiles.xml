@@ -13,7 +13,7 @@
   observer estimate put the TCU on conservative friction for the rest of a short run
   (seen in CI after an observer restart).  100 ms bounds the repair to 10 control periods.
   Only the writer times change; ROS QoS (reliability, depth, durability) still comes from
-  the nodes (clutch_tcu.ros.msgs), since rmw applies it on top of this default profile.
+  the nodes (clutch_ros.msgs), since rmw applies it on top of this default profile.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>

@@ -3,7 +3,7 @@
 A graph run costs start-up (three Python processes, FE/ROM/mMPC set-up) plus stepping,
 so the runs several test modules read (e.g. the closed-loop bag) are made once per pytest
 session and cached here by their arguments.  Every run uses its own private
-ROS_DOMAIN_ID (``clutch_tcu.ros.launcher.allocate_domain``).
+ROS_DOMAIN_ID (``clutch_ros.launcher.allocate_domain``).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def graph_run(key: str, scenario: str = "launch1", engagements: int = 1, **kw) -
     """(result of run_graph, bag path) for ``key``; made once per session."""
     if key in _CACHE:
         return _CACHE[key]
-    from clutch_tcu.ros.run_cli import run_graph
+    from clutch_ros.graph_run import run_graph
 
     d = tmpdir(key)
     bag = d / "bag"
@@ -52,8 +52,8 @@ def graph_run(key: str, scenario: str = "launch1", engagements: int = 1, **kw) -
 
 
 def clutch(*args, timeout=300, **popen_kw):
-    """Run ``python -m clutch_tcu.cli ARGS`` (the ``clutch`` entry point) to completion."""
-    return subprocess.run([sys.executable, "-m", "clutch_tcu.cli", *args], capture_output=True, text=True,
+    """Run ``python -m clutch_cli.main ARGS`` (the ``clutch`` entry point) to completion."""
+    return subprocess.run([sys.executable, "-m", "clutch_cli.main", *args], capture_output=True, text=True,
                           timeout=timeout, env=env(), cwd=str(REPO), **popen_kw)
 
 

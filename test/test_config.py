@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from clutch_plant.config import ConfigError, flat_schema, flatten, load_section, param, unflatten
+from clutch_core.config import ConfigError, flat_schema, flatten, load_section, param, unflatten
 
 
 @dataclass(frozen=True)

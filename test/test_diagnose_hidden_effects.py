@@ -14,7 +14,7 @@ import pytest
 from clutch_analysis.candidates import candidate_names
 from clutch_analysis.generator import draw_effect, generate, load_generator_settings
 from clutch_analysis.measured import write_csv
-from clutch_tcu.cli import main
+from clutch_cli.main import main
 
 
 def _write(tmp_path, effects, seed, name="data.csv", **kw):
@@ -136,7 +136,7 @@ def test_replay_accuracy_budget_keeps_noise_free_nominal_data_clean(tmp_path):
     # all that is left; with the measured replay_accuracy in the budget the verdict is clean,
     # with a zero accuracy the same data would be called a discrepancy
     from clutch_analysis.diagnose import diagnose
-    from clutch_plant.config import config_dir
+    from clutch_core.config import config_dir
     data, _ = generate(effects={}, seed=0, noise_scale=0.0)
     res = diagnose(data)
     assert res.verdict == "no_discrepancy", res.nominal

@@ -17,7 +17,8 @@ from clutch_analysis.diagnose import load_settings
 from clutch_plant.clutch_model import ClutchModel
 from clutch_plant.params import load_plant_params
 from clutch_thermal.fe import FullThermalModel
-from clutch_thermal.params import FacingRadii, load_thermal_params
+from clutch_core.geometry import FacingRadii
+from clutch_thermal.params import load_thermal_params
 
 
 @pytest.fixture(scope="module")

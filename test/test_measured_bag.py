@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from clutch_analysis.measured import load_measured
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
 
 rosbags = pytest.importorskip("rosbags")
 

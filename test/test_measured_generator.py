@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 from clutch_analysis.measured import load_measured
-from clutch_tcu.cli import main
+from clutch_cli.main import main
 
 
 def test_generated_file_is_valid_schema_and_hides_the_effect(tmp_path, capsys):
@@ -34,7 +34,7 @@ def test_unknown_effect_is_a_one_line_error(tmp_path, capsys):
 
 
 def test_diagnosis_modules_do_not_import_the_generator():
-    code = ("import sys, clutch_analysis.diagnose, clutch_analysis.diagnose_cli, clutch_analysis.candidates, "
+    code = ("import sys, clutch_analysis.diagnose, clutch_cli.diagnose, clutch_analysis.candidates, "
             "clutch_analysis.measured\nprint('clutch_analysis.generator' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

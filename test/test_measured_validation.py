@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from clutch_analysis.measured import MeasuredData, load_measured, read_csv, write_csv
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
 
 
 def _columns(n=600):

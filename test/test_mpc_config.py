@@ -2,7 +2,7 @@
 
 import pytest
 
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
 from clutch_tcu.tcu_params import default_tcu_path, load_tcu_params
 
 

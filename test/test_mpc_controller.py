@@ -1,4 +1,4 @@
-"""The mMPC in closed loop with the plant (clutch_plant.simulator), issue #4 targets.
+"""The mMPC in closed loop with the plant (clutch_sim.simulator), issue #4 targets.
 
 Targets (issue #4): lock-up within 10 % of the scenario's slip time
 (``launch.lock_s - launch.clutch_ref_start_s``), engine speed never below idle, all
@@ -16,11 +16,12 @@ import pytest
 
 from clutch_plant.lumped_thermal import LumpedThermalModel
 from clutch_plant.scenario import load_scenario, scenario_plant_params
-from clutch_plant.simulator import simulate
+from clutch_sim.simulator import simulate
 from clutch_tcu.baseline import BaselineController
-from clutch_tcu.interface import ClutchTemps, TcuMeasurement
+from clutch_core.interface import ClutchTemps, TcuMeasurement
 from clutch_tcu.mmpc import MmpcController
 from clutch_tcu.tcu_params import load_tcu_params
+from clutch_analysis.metrics import engagement_metrics
 
 SCENARIOS = ["launch1", "launch2", "launch_upshift"]
 
@@ -42,7 +43,7 @@ class Recorder(MmpcController):
 def _run(name, controller_cls, engagements=1, **kw):
     sc = load_scenario(name)
     pp = scenario_plant_params(sc)
-    ctrl = controller_cls(sc, pp, **kw)
+    ctrl = controller_cls(sc, pp, load_tcu_params(), **kw)
     res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), engagements)
     return sc, pp, ctrl, res
 
@@ -58,7 +59,7 @@ def closed_loop(request):
 def test_lockup_within_ten_percent_of_the_scenario_slip_time(closed_loop):
     sc, _, _, res, _ = closed_loop
     target = sc.launch.lock_s - sc.launch.clutch_ref_start_s
-    slip = res.engagements[0]["slip_time_s"]
+    slip = engagement_metrics(res.series)[0]["slip_time_s"]
     assert math.isfinite(slip), "never locked"
     assert abs(slip - target) <= 0.10 * target, f"slip {slip:.3f} s vs target {target:.3f} s"
 
@@ -70,8 +71,8 @@ def test_engine_speed_never_below_idle(closed_loop):
 
 def test_lockup_jerk_lower_than_baseline(closed_loop):
     _, _, _, res, base = closed_loop
-    j_mpc = res.engagements[0]["lockup_jerk_m_s3"]
-    j_base = base.engagements[0]["lockup_jerk_m_s3"]
+    j_mpc = engagement_metrics(res.series)[0]["lockup_jerk_m_s3"]
+    j_base = engagement_metrics(base.series)[0]["lockup_jerk_m_s3"]
     assert j_mpc < j_base, f"mMPC {j_mpc:.2f} m/s^3 vs baseline {j_base:.2f} m/s^3"
 
 
@@ -110,7 +111,7 @@ def test_switching_between_bank_members_is_bumpless(closed_loop):
 def test_infeasible_and_broken_measurements_do_not_crash():
     sc = load_scenario("launch1")
     pp = scenario_plant_params(sc)
-    ctrl = MmpcController(sc, pp)
+    ctrl = MmpcController(sc, pp, load_tcu_params())
     temps = ClutchTemps(300.0, 300.0)
     # stalled engine speed, bearing beyond the stroke, torque outside the curves
     bad = TcuMeasurement(t_s=0.0, omega_engine_rad_s=30.0, omega_clutch_rad_s=400.0,
@@ -146,10 +147,10 @@ def test_failed_solves_fall_back_to_a_constrained_plan():
 def test_conservative_model_and_safe_command():
     sc = load_scenario("launch1")
     pp = scenario_plant_params(sc)
-    ctrl = MmpcController(sc, pp, temperature_model="conservative")
+    ctrl = MmpcController(sc, pp, load_tcu_params(), temperature_model="conservative")
     res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), 1)
     # it still launches and locks (more clamp load assumed needed: never less torque)
-    assert math.isfinite(res.engagements[0]["slip_time_s"])
+    assert math.isfinite(engagement_metrics(res.series)[0]["slip_time_s"])
     m = TcuMeasurement(0.0, 150.0, 0.0, 0.008, 50.0, 1)
     cmd = ctrl.safe_command(m)
     assert cmd.mode == "safe" and cmd.actuator_pos_cmd_m == 0.0

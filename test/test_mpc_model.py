@@ -16,7 +16,7 @@ import scipy.linalg as sl
 from clutch_plant.clutch_model import model_for
 from clutch_plant.params import load_plant_params
 from clutch_plant.plant import Plant
-from clutch_tcu.interface import ClutchTemps, PlantCommand
+from clutch_core.interface import ClutchTemps, PlantCommand
 from clutch_tcu.linearize import (PHASE_LOCKED, PHASE_SLIP, OperatingPoint,
                                   clutch_linearisation, continuous_model, discretise,
                                   expm_small)

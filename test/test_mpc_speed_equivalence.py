@@ -19,19 +19,20 @@ import pytest
 from clutch_plant.lumped_thermal import LumpedThermalModel
 from clutch_plant.plant import road_load_force_n, road_load_slope_n_s_m
 from clutch_plant.scenario import load_scenario, scenario_plant_params
-from clutch_plant.simulator import simulate
+from clutch_sim.simulator import simulate
 from clutch_tcu.mmpc import MmpcController, road_load_nm
+from clutch_tcu.tcu_params import load_tcu_params
 
 
 @pytest.fixture(scope="module")
 def setup():
     sc = load_scenario("launch_upshift")
     pp = scenario_plant_params(sc)
-    return sc, pp, MmpcController(sc, pp)
+    return sc, pp, MmpcController(sc, pp, load_tcu_params())
 
 
 def _closed_loop(sc, pp, public_api: bool):
-    ctrl = MmpcController(sc, pp)
+    ctrl = MmpcController(sc, pp, load_tcu_params())
     if public_api:
         for m in ctrl.bank.members.values():
             m._ext = None                     # LinearMpc falls back to osqp.OSQP's API

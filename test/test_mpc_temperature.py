@@ -14,8 +14,10 @@ import pytest
 
 from clutch_plant.lumped_thermal import LumpedThermalModel
 from clutch_plant.scenario import load_scenario, scenario_plant_params
-from clutch_plant.simulator import simulate
+from clutch_sim.simulator import simulate
 from clutch_tcu.mmpc import MmpcController
+from clutch_analysis.metrics import engagement_metrics
+from clutch_tcu.tcu_params import load_tcu_params
 
 
 def _slip_phase_errors(series, sc, e):
@@ -36,7 +38,7 @@ def five_launches():
     pp = scenario_plant_params(sc)
     out = {}
     for model in ("estimate", "ambient"):
-        ctrl = MmpcController(sc, pp, temperature_model=model)
+        ctrl = MmpcController(sc, pp, load_tcu_params(), temperature_model=model)
         res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), 5)
         out[model] = res
     return sc, pp, out
@@ -44,7 +46,7 @@ def five_launches():
 
 def test_clutch_heats_up_over_five_launches(five_launches):
     _, _, out = five_launches
-    eng = out["estimate"].engagements
+    eng = engagement_metrics(out["estimate"].series)
     # paper section 5.1: the heat of each slip phase is not convected away between cycles
     assert eng[4]["cushion_peak_k"] > eng[0]["cushion_peak_k"] + 50.0
 
@@ -75,8 +77,8 @@ def test_temperature_aware_model_tracks_the_clutch_speed_better_when_hot(five_la
 def test_engagement_tracking_metric_shows_the_difference(five_launches):
     """``tracking_rms_rad_s`` (clutch_analysis.metrics): equal when cold, apart when hot."""
     _, _, out = five_launches
-    est = [e["tracking_rms_rad_s"] for e in out["estimate"].engagements]
-    amb = [e["tracking_rms_rad_s"] for e in out["ambient"].engagements]
+    est = [e["tracking_rms_rad_s"] for e in engagement_metrics(out["estimate"].series)]
+    amb = [e["tracking_rms_rad_s"] for e in engagement_metrics(out["ambient"].series)]
     assert abs(amb[0] - est[0]) < 0.05 * est[0]
     assert amb[4] > 1.1 * est[4]
     assert abs(est[4] - est[0]) < 0.05 * est[0]

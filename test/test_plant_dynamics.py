@@ -11,9 +11,10 @@ from clutch_plant.lumped_thermal import LumpedThermalModel
 from clutch_plant.params import load_plant_params
 from clutch_plant.plant import Plant
 from clutch_plant.scenario import load_scenario, scenario_plant_params
-from clutch_plant.simulator import simulate
+from clutch_sim.simulator import simulate
 from clutch_tcu.controllers import make_controller
-from clutch_tcu.interface import ClutchTemps, PlantCommand
+from clutch_core.interface import ClutchTemps, PlantCommand
+from clutch_analysis.metrics import engagement_metrics
 
 SHIPPED = ["launch1", "launch2", "launch_upshift"]
 COLD = ClutchTemps(298.0, 298.0)
@@ -90,7 +91,7 @@ def test_lockup_once_per_slip_phase_without_chattering(runs, name, slip_phases):
         unlocks = int(np.sum(~lk[1:] & lk[:-1]))
         assert locks == slip_phases
         assert unlocks == slip_phases - 1          # only the up-shift opens a locked clutch
-        assert res.engagements[e]["lockups"] == slip_phases
+        assert engagement_metrics(res.series)[e]["lockups"] == slip_phases
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -106,7 +107,7 @@ def test_locked_clutch_torque_stays_inside_static_capacity(runs, name):
 @pytest.mark.parametrize("name", SHIPPED)
 def test_engine_never_falls_below_stall_speed(runs, name):
     _, pp, res = runs[name]
-    for e in res.engagements:
+    for e in engagement_metrics(res.series):
         assert e["min_engine_speed_rad_s"] > pp.engine.stall_speed_rad_s
 
 
@@ -222,20 +223,20 @@ def test_each_cycle_starts_from_rest_and_heat_carries_over(runs, name):
         assert s["vehicle_speed_m_s"][i] < 0.05
     t_amb = pp.lumped_thermal.initial_k
     assert s["interface_mean_k"][first[1]] > t_amb + 5.0
-    assert res.engagements[1]["interface_peak_k"] > res.engagements[0]["interface_peak_k"]
+    assert engagement_metrics(res.series)[1]["interface_peak_k"] > engagement_metrics(res.series)[0]["interface_peak_k"]
 
 
 def test_slip_times_match_the_paper_manoeuvres(runs):
     # paper sections 5.1 and 5.2: slipping phases of 3.45 s and 2.70 s
-    assert runs["launch1"][2].engagements[0]["slip_time_s"] == pytest.approx(3.45, abs=0.1)
-    assert runs["launch2"][2].engagements[0]["slip_time_s"] == pytest.approx(2.70, abs=0.1)
-    assert runs["launch_upshift"][2].engagements[0]["slip_time_s"] < 3.45
+    assert engagement_metrics(runs["launch1"][2].series)[0]["slip_time_s"] == pytest.approx(3.45, abs=0.1)
+    assert engagement_metrics(runs["launch2"][2].series)[0]["slip_time_s"] == pytest.approx(2.70, abs=0.1)
+    assert engagement_metrics(runs["launch_upshift"][2].series)[0]["slip_time_s"] < 3.45
 
 
 def test_heat_ordering_of_the_three_manoeuvres(runs):
-    e1 = runs["launch1"][2].engagements[0]
-    e2 = runs["launch2"][2].engagements[0]
-    e3 = runs["launch_upshift"][2].engagements[0]
+    e1 = engagement_metrics(runs["launch1"][2].series)[0]
+    e2 = engagement_metrics(runs["launch2"][2].series)[0]
+    e3 = engagement_metrics(runs["launch_upshift"][2].series)[0]
     # calibration target for the FE (30-35 K per engagement): ~35 kJ, 30-40 kJ
     assert 30e3 <= e1["energy_j"] <= 40e3
     assert 1e5 <= e1["peak_heat_flux_w_m2"] <= 1e6
@@ -250,7 +251,7 @@ def test_heat_ordering_of_the_three_manoeuvres(runs):
 
 def test_series_heat_integral_matches_the_plant_account(runs):
     _, _, res = runs["launch1"]
-    assert res.engagements[0]["energy_j"] == pytest.approx(res.energy[0]["clutch_heat_j"], rel=0.005)
+    assert engagement_metrics(res.series)[0]["energy_j"] == pytest.approx(res.energy[0]["clutch_heat_j"], rel=0.005)
 
 
 def test_flux_per_contact_pair_is_power_over_n_times_area(runs, params):

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from clutch_plant.config import ConfigError, config_dir, flat_schema
+from clutch_core.config import ConfigError, config_dir, flat_schema
 from clutch_plant.params import PlantParams, load_plant_params
 from clutch_plant.scenario import Scenario, load_scenario, scenario_plant_params, shipped_scenarios
 

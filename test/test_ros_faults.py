@@ -14,7 +14,7 @@ import ros_graph_runs as G
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-SAFE_CODE = 7          # clutch_plant.simulator.MODE_CODES["safe"]
+SAFE_CODE = 7          # clutch_sim.simulator.MODE_CODES["safe"]
 
 
 def _diag(data, node):

@@ -1,7 +1,7 @@
 """The node graph over DDS (real processes): closed loop, determinism, agreement with
 ``clutch simulate``, signals, bad parameters and ``ros2 run``-style start-up.
 
-Each graph run has its own ROS_DOMAIN_ID (``clutch_tcu.ros.launcher``).  Runs are one
+Each graph run has its own ROS_DOMAIN_ID (``clutch_ros.launcher``).  Runs are one
 engagement of launch1 (845 control periods): the point here is the mechanics; the
 five-engagement runs are the shipped bags (``bags/``) and ``bench/bench_graph.py``.
 """
@@ -19,6 +19,9 @@ import numpy as np
 import pytest
 
 import ros_graph_runs as G
+from clutch_tcu.tcu_params import load_tcu_params
+from clutch_sim.factory import make_thermal
+from clutch_plant.params import facing_radii
 
 pytestmark = pytest.mark.ros
 
@@ -44,7 +47,7 @@ def scenario():
 
 
 def test_every_control_period_is_recorded_on_every_topic(run1, series1):
-    from clutch_tcu.ros import topics as T
+    from clutch_core import topics as T
 
     n = 845
     c = series1.counts
@@ -66,8 +69,7 @@ def test_closed_loop_through_the_graph_meets_the_mmpc_criteria(series1, scenario
     """Issue #4 targets through the graph (as test_mpc_controller.py in-process): lock-up
     within 10 % of the scenario's slip time, engine never below idle, bearing command within
     the stroke and its rate limit, lock-up jerk below the baseline controller's."""
-    from clutch_plant.simulate_cli import make_thermal
-    from clutch_plant.simulator import simulate
+    from clutch_sim.simulator import simulate
     from clutch_tcu.baseline import BaselineController
     from clutch_analysis.metrics import engagement_metrics
 
@@ -82,23 +84,22 @@ def test_closed_loop_through_the_graph_meets_the_mmpc_criteria(series1, scenario
     assert y.min() >= 0.0 and y.max() <= pp.actuator.stroke_m
     assert np.max(np.abs(np.diff(y))) <= pp.actuator.rate_max_m_s * pp.sim.control_period_s * (1 + 1e-9)
     base = simulate(sc, pp, BaselineController(sc, pp), make_thermal("full", pp)[0], 1)
-    assert m["lockup_jerk_m_s3"] < base.engagements[0]["lockup_jerk_m_s3"]
+    assert m["lockup_jerk_m_s3"] < engagement_metrics(base.series)[0]["lockup_jerk_m_s3"]
 
 
 def test_graph_run_reproduces_the_inprocess_lockstep_bit_for_bit(series1, scenario):
-    """The DDS graph is the lockstep protocol of clutch_tcu.ros.cores.run_inprocess: same
+    """The DDS graph is the lockstep protocol of clutch_sim.cores.run_inprocess: same
     floats (float64 on the wire); temperatures pass degC on the wire (1e-9 K)."""
-    from clutch_plant.simulate_cli import make_thermal
     from clutch_thermal import make_model
     from clutch_tcu.mmpc import MmpcController
-    from clutch_tcu.ros import cores
-    from clutch_plant.config import load_section
-    from clutch_tcu.ros.graph_params import TcuGraphParams
+    from clutch_sim import cores
+    from clutch_core.config import load_section
+    from clutch_ros.graph_params import TcuGraphParams
 
     sc, pp = scenario
     g = load_section(G.REPO / "config" / "graph.yaml", "tcu_node", TcuGraphParams, key="graph")
-    recs = cores.run_inprocess(sc, pp, MmpcController(sc, pp), make_thermal("full", pp)[0],
-                               make_model("rom", plant_params=pp), g, 1)
+    recs = cores.run_inprocess(sc, pp, MmpcController(sc, pp, load_tcu_params()), make_thermal("full", pp)[0],
+                               make_model("rom", facing_radii(pp)), g, 1)
     s = series1.series
     assert len(recs) == s["t_s"].size
     ours = {
@@ -122,12 +123,11 @@ def test_graph_run_agrees_with_clutch_simulate_within_tolerances(series1, scenar
     Tolerances: speeds 1 rad/s (0.3 % of the 293 rad/s plateau), clutch torque 5 N m
     (2.5 % of the ~200 N m slip torque), interface temperature 0.5 K (2 % of the ~33 K rise),
     energy 1 %, slip time 2 control periods."""
-    from clutch_plant.simulate_cli import make_thermal
-    from clutch_plant.simulator import simulate
+    from clutch_sim.simulator import simulate
     from clutch_tcu.mmpc import MmpcController
 
     sc, pp = scenario
-    ref = simulate(sc, pp, MmpcController(sc, pp), make_thermal("full", pp)[0], 1)
+    ref = simulate(sc, pp, MmpcController(sc, pp, load_tcu_params()), make_thermal("full", pp)[0], 1)
     s, r = series1.series, ref.series
     assert s["t_s"].size == r["t_s"].size
     np.testing.assert_allclose(s["t_s"], r["t_s"], atol=1e-9)
@@ -136,7 +136,7 @@ def test_graph_run_agrees_with_clutch_simulate_within_tolerances(series1, scenar
         err = np.max(np.abs(s[key] - r[key]))
         assert err <= tol, f"{key}: max |graph - simulate| = {err:.3g} > {tol}"
     from clutch_analysis.metrics import engagement_metrics
-    mg, ms = engagement_metrics(s)[0], ref.engagements[0]
+    mg, ms = engagement_metrics(s)[0], engagement_metrics(ref.series)[0]
     assert abs(mg["energy_j"] - ms["energy_j"]) <= 0.01 * ms["energy_j"]
     assert abs(mg["slip_time_s"] - ms["slip_time_s"]) <= 2 * pp.sim.control_period_s + 1e-9
 
@@ -157,7 +157,7 @@ def test_two_sim_time_runs_give_identical_message_data(run1):
 
 
 def _start_clutch_run(bag, *extra):
-    return subprocess.Popen([sys.executable, "-m", "clutch_tcu.cli", "run", "launch1", "-n", "1", "--bag", str(bag),
+    return subprocess.Popen([sys.executable, "-m", "clutch_cli.main", "run", "launch1", "-n", "1", "--bag", str(bag),
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=G.env(),
                             cwd=str(G.REPO))
 
@@ -166,7 +166,7 @@ def _start_clutch_run(bag, *extra):
                          ids=["sigint", "sigterm-ros2-run-executables"])
 def test_signal_during_clutch_run_leaves_a_bag_with_every_message_up_to_the_stop(sig, extra):
     from clutch_analysis.bag import read_bag
-    from clutch_tcu.ros import topics as T
+    from clutch_core import topics as T
 
     bag = G.tmpdir(f"signal_{int(sig)}") / "bag"
     p = _start_clutch_run(bag, *extra)
@@ -224,7 +224,7 @@ def test_bad_parameters_make_a_node_refuse_to_start_with_one_line(case):
         f, field = _bad_graph_yaml(d, "plant_node", "lockstep_timeout_s", "soon"), "graph.lockstep_timeout_s"
     else:
         f, field = d / "no_such.yaml", "file not found"
-    cmd = [sys.executable, "-m", "clutch_plant.plant_node", "--ros-args",
+    cmd = [sys.executable, "-m", "clutch_ros.plant_node", "--ros-args",
            "--params-file", str(G.REPO / "config" / "plant.yaml"), "--params-file", str(f),
            "-p", "scenario:=launch1", "-p", "engagements:=1"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=G.env())

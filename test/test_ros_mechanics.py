@@ -13,28 +13,32 @@ import sys
 import numpy as np
 import pytest
 
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
+from clutch_plant.params import facing_radii
 from clutch_plant.scenario import load_scenario, scenario_plant_params
-from clutch_tcu.interface import ClutchTemps, TcuMeasurement, ThermalState
-from clutch_tcu.ros import cores, topics
-from clutch_tcu.ros.graph_params import NODE_GRAPH_PARAMS, TcuGraphParams
-from clutch_tcu.ros.launcher import allocate_domain, node_env
-from clutch_tcu.ros.params import Block, params_files, prevalidate
+from clutch_core.interface import ClutchTemps, TcuMeasurement, ThermalState
+from clutch_core import topics
+from clutch_sim import cores
+from clutch_tcu.supervisor import TcuCore
+from clutch_tcu.tcu_params import load_tcu_params
+from clutch_ros.graph_params import NODE_GRAPH_PARAMS, TcuGraphParams
+from clutch_ros.launcher import allocate_domain, node_env
+from clutch_ros.params import Block, params_files, prevalidate
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GRAPH_YAML = os.path.join(REPO, "config", "graph.yaml")
 
 
 def _graph(node):
-    from clutch_plant.config import load_section
+    from clutch_core.config import load_section
     return load_section(GRAPH_YAML, node, NODE_GRAPH_PARAMS[node], key="graph")
 
 
 # -- pure modules stay pure ------------------------------------------------------------------
 
-@pytest.mark.parametrize("module", ["clutch_tcu.ros.cores", "clutch_tcu.ros.topics", "clutch_tcu.ros.launcher",
-                                    "clutch_tcu.ros.graph_params", "clutch_analysis.bag",
-                                    "clutch_analysis.analyze_cli"])
+@pytest.mark.parametrize("module", ["clutch_sim.cores", "clutch_core.topics", "clutch_ros.launcher",
+                                    "clutch_ros.graph_params", "clutch_analysis.bag",
+                                    "clutch_cli.analyze"])
 def test_pure_ros_layer_modules_do_not_import_rclpy(module):
     code = (f"import importlib, sys; importlib.import_module({module!r}); "
             "print(any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules))")
@@ -45,8 +49,8 @@ def test_pure_ros_layer_modules_do_not_import_rclpy(module):
 # -- messages ------------------------------------------------------------------------------
 
 def test_measurement_and_command_messages_round_trip_exactly():
-    from clutch_tcu.interface import TcuCommand
-    from clutch_tcu.ros import msgs as M
+    from clutch_core.interface import TcuCommand
+    from clutch_ros import msgs as M
 
     meas = TcuMeasurement(t_s=1.23, omega_engine_rad_s=212.345678901234, omega_clutch_rad_s=-0.1,
                           actuator_pos_m=0.0061234, engine_torque_nm=87.5, gear=2)
@@ -59,7 +63,7 @@ def test_measurement_and_command_messages_round_trip_exactly():
 
 
 def test_temperatures_are_celsius_on_the_wire_and_kelvin_in_the_dataclasses():
-    from clutch_tcu.ros import msgs as M
+    from clutch_ros import msgs as M
 
     state = ThermalState(400.0, 390.0, 380.0, 350.0, 345.0, 340.0)
     out = dict(M.thermal_msgs(state, 10, "observer"))
@@ -99,7 +103,7 @@ def _fields_equal(a, b) -> bool:
 
 
 def test_direct_cdr_encoding_and_decoding_agree_with_rclpy():
-    """The per-step messages published as CDR bytes (clutch_tcu.ros.cdr) decode to exactly
+    """The per-step messages published as CDR bytes (clutch_ros.cdr) decode to exactly
     the message objects the builders make, and have rmw_fastrtps' length (only the padding
     may differ: rmw leaves it uninitialised, cdr writes zeros); the raw-subscription decoders
     give the same values as the message-object readers."""
@@ -109,8 +113,8 @@ def test_direct_cdr_encoding_and_decoding_agree_with_rclpy():
 
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from clutch_tcu.interface import PlantOutput, TcuCommand
-    from clutch_tcu.ros import msgs as M
+    from clutch_core.interface import PlantOutput, TcuCommand
+    from clutch_ros import msgs as M
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState, Temperature
 
@@ -161,8 +165,8 @@ def test_direct_cdr_encoding_and_decoding_agree_with_rclpy():
 def test_raw_stamp_is_read_from_the_serialized_header():
     from rclpy.serialization import serialize_message
 
-    from clutch_tcu.ros import msgs as M
-    from clutch_tcu.ros.recorder import raw_stamp_ns
+    from clutch_ros import msgs as M
+    from clutch_ros.recorder import raw_stamp_ns
 
     for ns in (0, 10_000_000, 42_425_000_000, 2**31 * 1_000_000_000 - 1):
         for msg in (M.clock(ns), M.temperature_msg(300.0, ns, "x"),
@@ -211,7 +215,7 @@ def test_node_declares_every_schema_leaf_with_description_and_range(tmp_path):
     import rclpy
     from rclpy.parameter import Parameter
 
-    from clutch_tcu.ros.params import declare_blocks
+    from clutch_ros.params import declare_blocks
 
     rclpy.init(args=["--ros-args", "--params-file", GRAPH_YAML])
     try:
@@ -232,7 +236,7 @@ def test_node_declares_every_schema_leaf_with_description_and_range(tmp_path):
 def test_node_override_out_of_range_is_a_one_line_config_error():
     import rclpy
 
-    from clutch_tcu.ros.params import declare_blocks
+    from clutch_ros.params import declare_blocks
 
     rclpy.init(args=["--ros-args", "--params-file", GRAPH_YAML, "-p", "graph.stale_measurement_periods:=9"])
     try:
@@ -256,10 +260,10 @@ def test_inprocess_lockstep_reproduces_the_batch_simulator_with_a_perfect_observ
     """With the truth model as 'observer' input the protocol is the simulator's loop exactly.
 
     The only difference left is the TCU's clock (exact k*dt stamps instead of the plant's
-    accumulated float time): reference: clutch_plant.simulator.simulate, tolerance 1e-9 rel.
+    accumulated float time): reference: clutch_sim.simulator.simulate, tolerance 1e-9 rel.
     """
     from clutch_plant.lumped_thermal import LumpedThermalModel
-    from clutch_plant.simulator import simulate
+    from clutch_sim.simulator import simulate
     from clutch_tcu.baseline import BaselineController
 
     sc, pp = launch1
@@ -268,12 +272,12 @@ def test_inprocess_lockstep_reproduces_the_batch_simulator_with_a_perfect_observ
     ref = simulate(sc, pp, BaselineController(sc, pp), LumpedThermalModel(pp, tc), 2)
     plant = cores.PlantCore(sc, pp, LumpedThermalModel(pp, tc), 2)
     ctrl = BaselineController(sc, pp)
-    tcu = cores.TcuCore(ctrl, sc, pp, _graph("tcu_node"), 2)
+    tcu = TcuCore(ctrl, sc, pp, _graph("tcu_node"), 2)
     rows = []
     while not plant.done:
         k = plant.k
         cmd = tcu.step(k, plant.measure(), plant.temps)     # truth temperatures, as simulate()
-        from clutch_tcu.interface import PlantCommand
+        from clutch_core.interface import PlantCommand
         s = plant.step(PlantCommand(cmd.actuator_pos_cmd_m, cmd.engine_torque_cmd_nm, cmd.gear_cmd))
         rows.append((s.out.omega_engine_rad_s, s.out.clutch_torque_nm, s.heat_power_w, s.thermal.interface_mean_k,
                      s.engagement))
@@ -290,8 +294,8 @@ def test_observer_bridges_lost_commands_with_the_last_torque_and_slip_held(launc
     from clutch_thermal import make_model
 
     _, pp = launch1
-    a = cores.ObserverCore(make_model("rom", plant_params=pp), pp)
-    b = cores.ObserverCore(make_model("rom", plant_params=pp), pp)
+    a = cores.ObserverCore(make_model("rom", facing_radii(pp)), pp)
+    b = cores.ObserverCore(make_model("rom", facing_radii(pp)), pp)
     seq = [(100.0 + 10 * k, 50.0 - k) for k in range(20)]
     for k, (t, w) in enumerate(seq):
         a.on_command(k, t, w)
@@ -301,7 +305,7 @@ def test_observer_bridges_lost_commands_with_the_last_torque_and_slip_held(launc
             continue
         b.on_command(k, t, w)
     held = [(seq[4] if 5 <= k <= 7 else seq[k]) for k in range(20)]
-    c = cores.ObserverCore(make_model("rom", plant_params=pp), pp)
+    c = cores.ObserverCore(make_model("rom", facing_radii(pp)), pp)
     for k, (t, w) in enumerate(held):
         c.on_command(k, t, w)
     assert b.n_gap_steps == 3
@@ -317,8 +321,8 @@ def test_tcu_core_falls_back_to_conservative_friction_and_has_a_safe_state(launc
 
     sc, pp = launch1
     g = _graph("tcu_node")
-    ctrl = MmpcController(sc, pp)
-    tcu = cores.TcuCore(ctrl, sc, pp, g, 1)
+    ctrl = MmpcController(sc, pp, load_tcu_params())
+    tcu = TcuCore(ctrl, sc, pp, g, 1)
     meas = TcuMeasurement(0.0, 84.0, 0.0, 0.0, 10.0, 1)
     tcu.step(0, meas, ClutchTemps(300.0, 300.0))
     assert not tcu.fallback and ctrl.temperature_model == "estimate"
@@ -338,7 +342,7 @@ def test_command_drop_injection_is_seeded_and_near_the_fraction(launch1):
     g = dataclasses.replace(_graph("tcu_node"), drop_command_fraction=0.1, drop_seed=7)
     runs = []
     for _ in range(2):
-        t = cores.TcuCore(object(), sc, pp, g, 1)
+        t = TcuCore(object(), sc, pp, g, 1)
         runs.append([t.drop_this_command() for _ in range(5000)])
     assert runs[0] == runs[1]
     assert 0.08 < np.mean(runs[0]) < 0.12     # binomial(5000, 0.1): 4.2 sigma band
@@ -379,7 +383,7 @@ def test_batch_dds_threads_sets_sched_batch_on_the_named_threads_only():
     import ctypes
     import threading
 
-    from clutch_tcu.ros.node_common import batch_dds_threads
+    from clutch_ros.node_common import batch_dds_threads
 
     libc = ctypes.CDLL(None)
     ready, done = threading.Event(), threading.Event()
@@ -412,7 +416,7 @@ def test_steptrace_critical_path_pairs_the_events_of_one_step(tmp_path):
     event of step k (or k+1), wall from monotonic stamps, CPU from the thread clock."""
     import json
 
-    from clutch_tcu.ros.steptrace import critical_path
+    from clutch_ros.steptrace import critical_path
 
     plant, tcu = [], []
     for k in range(300):
@@ -441,7 +445,7 @@ def test_pin_process_pins_every_thread_to_one_allowed_cpu_and_can_be_undone():
     import sys
     code = r"""
 import os, threading, json
-from clutch_tcu.ros.node_common import pin_process, set_process_affinity
+from clutch_ros.node_common import pin_process, set_process_affinity
 allowed = sorted(os.sched_getaffinity(0))
 ev = threading.Event(); t = threading.Thread(target=ev.wait, args=(10,)); t.start()
 out = {"allowed": allowed, "noop": pin_process(-1), "mask_after_noop": sorted(os.sched_getaffinity(0))}

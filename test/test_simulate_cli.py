@@ -1,8 +1,7 @@
 """``clutch simulate``: outputs, JSON summary, and bad input (one line, exit 2, nothing written).
 
-Runs the ``clutch`` dispatcher (``python -m clutch_tcu.cli simulate ...``, what the
-``clutch`` console script calls) in a subprocess; one test also runs the stand-alone
-``python -m clutch_plant.simulate_cli``.
+Runs the ``clutch`` dispatcher (``python -m clutch_cli.main simulate ...``, what the
+``clutch`` console script calls) in a subprocess.
 """
 
 import json
@@ -12,14 +11,14 @@ from pathlib import Path
 
 import pytest
 
-from clutch_plant.config import config_dir
+from clutch_core.config import config_dir
 
 REPO = Path(__file__).resolve().parent.parent
 PLANT_YAML = config_dir() / "plant.yaml"
 LAUNCH1 = config_dir() / "scenarios" / "launch1.yaml"
 
 
-def clutch_simulate(*args, cwd=None, module=("clutch_tcu.cli", "simulate")):
+def clutch_simulate(*args, cwd=None, module=("clutch_cli.main", "simulate")):
     return subprocess.run([sys.executable, "-m", *module, *map(str, args)],
                           capture_output=True, text=True, cwd=cwd or REPO, timeout=300)
 
@@ -70,9 +69,8 @@ def test_outputs_are_written(json_run):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_human_summary_without_json_standalone_module(tmp_path):
-    proc = clutch_simulate("launch1", "-n", "1", "--thermal", "lumped", "--out", tmp_path / "o",
-                           module=("clutch_plant.simulate_cli",))
+def test_human_summary_without_json(tmp_path):
+    proc = clutch_simulate("launch1", "-n", "1", "--thermal", "lumped", "--out", tmp_path / "o")
     assert proc.returncode == 0, proc.stderr
     assert "launch1: 1 engagement(s)" in proc.stdout
 
@@ -139,7 +137,7 @@ def test_bad_engagement_count_and_controller(tmp_path):
 ])
 def test_command_line_usage_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys, argv, needle):
     """argparse errors follow the bad-input rule too (one line naming the option, exit 2)."""
-    from clutch_tcu.cli import main
+    from clutch_cli.main import main
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as exc:
         main(argv)

@@ -7,11 +7,15 @@ import numpy as np
 import pytest
 
 from clutch_thermal import make_model
-from clutch_thermal.cli import run_flux
+from clutch_cli import main as cli_main
+from clutch_cli import thermal as cli_thermal
+from clutch_cli.thermal import run_flux
+from clutch_plant.params import facing_radii
 from clutch_thermal.fe import FullThermalModel, assemble_contact_pair
 from clutch_thermal.geometry import build_geometry
 from clutch_thermal.flux import repeat_cycle, synthetic_launch
-from clutch_thermal.params import FacingRadii, load_thermal_params
+from clutch_core.geometry import FacingRadii
+from clutch_thermal.params import load_thermal_params
 from clutch_thermal.rom import ReducedThermalModel
 
 RADII = FacingRadii(0.0775, 0.115)   # plant values (config/plant.yaml)
@@ -95,8 +99,8 @@ def test_outer_radius_cooler_and_cushion_side_smoother_and_lagging(params):
 
 
 def test_step_rejects_negative_or_nan_flux(params):
-    m = make_model("full", params, DT, radii=RADII)
-    r = make_model("rom", params, DT, radii=RADII)
+    m = make_model("full", RADII, params, DT)
+    r = make_model("rom", RADII, params, DT)
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError):
             m.step(bad)
@@ -107,16 +111,15 @@ def test_step_rejects_negative_or_nan_flux(params):
 def test_make_model_takes_facing_radii_from_the_plant_params(params):
     from clutch_plant.params import load_plant_params
     pp = load_plant_params()
-    m = make_model("full", params, DT)
+    m = make_model("full", facing_radii(pp), params, DT)
     assert (m.radii.inner_m, m.radii.outer_m) == (pp.clutch.r_inner_m, pp.clutch.r_outer_m)
 
 
 # ---- CLI -------------------------------------------------------------------------------
 
 def _cli(argv, monkeypatch):
-    from clutch_tcu import cli
-    monkeypatch.setattr(cli, "SUBCOMMANDS", {"thermal": "clutch_thermal.cli"})
-    return cli.main(argv)
+    monkeypatch.setattr(cli_main, "SUBCOMMANDS", {"thermal": cli_thermal})
+    return cli_main.main(argv)
 
 
 def _write(path, text):

@@ -1,23 +1,24 @@
-"""Section 5 trends with the plant's own heat input (clutch_plant.simulator, baseline
+"""Section 5 trends with the plant's own heat input (clutch_sim.simulator, baseline
 controller, full FE model in the loop, 5 engagements) - issue #3 "What it must reproduce"."""
 
 import numpy as np
 import pytest
 
 from clutch_thermal import make_model
+from clutch_plant.params import facing_radii
 
-pytest.importorskip("clutch_plant.simulator")
+pytest.importorskip("clutch_sim.simulator")
 
 N_ENG = 5
 
 
 def _simulate(name):
     from clutch_plant.scenario import load_scenario, scenario_plant_params
-    from clutch_plant.simulator import simulate
+    from clutch_sim.simulator import simulate
     from clutch_tcu.controllers import make_controller
     sc = load_scenario(name)
     pp = scenario_plant_params(sc)
-    res = simulate(sc, pp, make_controller("baseline", sc, pp), make_model("full", plant_params=pp), N_ENG)
+    res = simulate(sc, pp, make_controller("baseline", sc, pp), make_model("full", facing_radii(pp)), N_ENG)
     return {k: np.asarray(v) for k, v in res.series.items()}
 
 
@@ -83,7 +84,7 @@ def test_launch1_outer_radius_cooler_cushion_smoother_and_lagging(launch1):
 
 
 def test_upshift_adds_practically_nothing_and_total_rise_is_lower(launch1):
-    from clutch_plant.simulator import MODE_CODES
+    from clutch_core.interface import MODE_CODES
     s = _simulate("launch_upshift")
     shift = np.isin(s["mode"], [MODE_CODES["shift_open"], MODE_CODES["shift_sync"], MODE_CODES["shift_close"]])
     first = shift & (s["engagement"] == 0)

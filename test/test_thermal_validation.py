@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from clutch_thermal.fe import FullThermalModel
-from clutch_thermal.params import FacingRadii, load_thermal_params
+from clutch_core.geometry import FacingRadii
+from clutch_thermal.params import load_thermal_params
 from clutch_thermal.validation import (nafems_t3, single_layer_long_time,
                                        two_body_semi_infinite_surface_rise, two_layer_long_time)
 

@@ -7,7 +7,7 @@ here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 if command -v clutch >/dev/null 2>&1; then run=(clutch); else
   py="$root/.venv/bin/python"; [ -x "$py" ] || py=python3
-  run=(env PYTHONPATH="$root" "$py" -m clutch_tcu.cli)
+  run=(env PYTHONPATH="$root" "$py" -m clutch_cli.main)
 fi
 rm -f "$here/launches.csv" "$here/launches_truth.json"
 "${run[@]}" generate-measured "$here/launches.csv" --effect friction_fade --seed 7 --truth "$here/launches_truth.json"

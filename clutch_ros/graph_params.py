@@ -3,14 +3,15 @@
 Only what the message layer needs: QoS depth, lockstep timeouts, start-up gate, fault
 detection thresholds and the TCU's safe state and conservative-friction fallback.  The
 physics parameters stay in ``plant.yaml`` / ``thermal.yaml`` / ``tcu.yaml``.  Values live
-only in YAML (``clutch_plant.config`` conventions); no field has a default.
+only in YAML (``clutch_core.config`` conventions); no field has a default.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from clutch_plant.config import param
+from clutch_core.config import param
+from clutch_tcu.controllers import CONTROLLERS
 
 __all__ = ["PlantGraphParams", "TcuGraphParams", "ThermalGraphParams", "GRAPH_KEY", "NODE_GRAPH_PARAMS"]
 
@@ -73,7 +74,6 @@ class TcuGraphParams:
 
 
     def _validate(self) -> None:
-        from clutch_tcu.controllers import CONTROLLERS
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller: unknown controller {self.controller!r} "
                              f"(available: {', '.join(sorted(CONTROLLERS))})")

@@ -21,7 +21,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys import Stores, get_typestore
 
-from clutch_tcu.ros import topics as T
+from clutch_core import topics as T
+from clutch_ros.msgs import recorder_qos
 
 __all__ = ["BagRecorder", "raw_stamp_ns", "STAMPED_TYPES"]
 
@@ -44,7 +45,6 @@ class BagRecorder:
 
     def __init__(self, node, path: str | Path, topic_types: Mapping[str, str], depth: int,
                  custom: Mapping[str, str] | None = None, compress: bool = True):
-        from clutch_tcu.ros.msgs import recorder_qos
 
         self.path = Path(path)
         self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
@@ -107,5 +107,5 @@ class BagRecorder:
 
 
 def every_topic() -> dict[str, str]:
-    """All topics a graph run records (:data:`clutch_tcu.ros.topics.TOPIC_TYPES`)."""
+    """All topics a graph run records (:data:`clutch_core.topics.TOPIC_TYPES`)."""
     return dict(T.TOPIC_TYPES)

@@ -1,10 +1,10 @@
 """``plant_node``: vehicle, engine, actuator and clutch with the FULL thermal model as truth.
 
-A thin adapter over :class:`clutch_tcu.ros.cores.PlantCore` (which does per control
-period exactly what :func:`clutch_plant.simulator.simulate` does): command message ->
+A thin adapter over :class:`clutch_sim.cores.PlantCore` (which does per control
+period exactly what :func:`clutch_sim.simulator.simulate` does): command message ->
 :class:`PlantCommand` -> ``PlantCore.step`` -> messages.  No physics here.
 
-Publishes (layout: :mod:`clutch_tcu.ros.topics`): ``measurements`` (what a TCU measures:
+Publishes (layout: :mod:`clutch_core.topics`): ``measurements`` (what a TCU measures:
 engine and disc speed, bearing position, ECU torque estimate), the truth topics
 ``truth/driveline``, ``truth/clutch_state``, ``truth/<surface>_temp_<radius>``,
 ``/clock`` (sim time, every ``graph.clock_every_steps`` steps and at the end),
@@ -28,15 +28,19 @@ import time
 import yaml
 from rclpy.node import Node
 
-from clutch_plant.config import to_mapping
+from clutch_core.config import to_mapping
 from clutch_plant.params import PlantParams
-from clutch_tcu.interface import PlantCommand
-from clutch_tcu.ros import msgs as M
-from clutch_tcu.ros import steptrace as TR
-from clutch_tcu.ros import topics as T
-from clutch_tcu.ros.graph_params import PlantGraphParams
-from clutch_tcu.ros.node_common import declare_run_params, node_main
-from clutch_tcu.ros.params import Block, declare_blocks, params_files
+from clutch_core.interface import PlantCommand
+from clutch_ros import msgs as M
+from clutch_ros import steptrace as TR
+from clutch_core import topics as T
+from clutch_ros.graph_params import PlantGraphParams
+from clutch_ros.node_common import declare_run_params, node_main
+from clutch_ros.params import Block, declare_blocks, params_files
+from clutch_plant.scenario import load_scenario
+from clutch_sim.factory import make_thermal
+from clutch_sim.cores import PlantCore
+from clutch_ros.lockstep import Poller
 
 NODE_NAME = "plant_node"
 BLOCKS = (Block(None, PlantParams, exclude=("graph",)), Block("graph", PlantGraphParams))
@@ -53,9 +57,6 @@ def _percentile(values, q):
 class PlantNode(Node):
     def __init__(self, argv=None):
         super().__init__(NODE_NAME)
-        from clutch_plant.scenario import load_scenario
-        from clutch_plant.simulate_cli import make_thermal
-        from clutch_tcu.ros.cores import PlantCore
 
         files = params_files(sys.argv if argv is None else argv)
         source = " + ".join(str(f) for f in files) or "<ros parameters>"
@@ -103,7 +104,7 @@ class PlantNode(Node):
             self._consecutive_misses = 0
 
     # -- publishing ------------------------------------------------------------------------
-    # (the per-step messages go out as CDR bytes: clutch_tcu.ros.cdr, same content)
+    # (the per-step messages go out as CDR bytes: clutch_ros.cdr, same content)
     def publish_parameters(self) -> None:
         doc = {"scenario": to_mapping(self.scenario), "plant": to_mapping(self.params),
                "graph": to_mapping(self.graph), "engagements": self.core.engagements,
@@ -212,7 +213,6 @@ class PlantNode(Node):
             self.publish_timing()
 
     def run(self) -> int:
-        from clutch_tcu.ros.lockstep import Poller
 
         poller = Poller(self, [(self.sub_cmd, self.on_command)])
         try:

@@ -1,6 +1,6 @@
 """``tcu_node``: the TCU - the controller (mMPC by default) behind a thin ROS adapter.
 
-message -> :class:`TcuMeasurement` / :class:`ClutchTemps` -> :class:`clutch_tcu.ros.cores.TcuCore`
+message -> :class:`TcuMeasurement` / :class:`ClutchTemps` -> :class:`clutch_sim.cores.TcuCore`
 ``.step`` (controller + supervision) -> ``commands`` message.  No physics here.
 
 Subscribes ``measurements`` and the observer's ``observer/estimate`` (mean-radius interface
@@ -32,14 +32,20 @@ import time
 
 from rclpy.node import Node
 
-from clutch_tcu.interface import ClutchTemps
-from clutch_tcu.ros import msgs as M
-from clutch_tcu.ros import steptrace as TR
-from clutch_tcu.ros import topics as T
-from clutch_tcu.ros.graph_params import TcuGraphParams
-from clutch_tcu.ros.node_common import declare_run_params, node_main
-from clutch_tcu.ros.params import Block, declare_blocks, params_files
+from clutch_core.interface import ClutchTemps
+from clutch_ros import msgs as M
+from clutch_ros import steptrace as TR
+from clutch_core import topics as T
+from clutch_ros.graph_params import TcuGraphParams
+from clutch_ros.node_common import declare_run_params, node_main
+from clutch_ros.params import Block, declare_blocks, params_files
 from clutch_tcu.tcu_params import TcuParams
+from clutch_plant.scenario import load_scenario, scenario_plant_params
+from clutch_core.interface import MODE_CODES
+from clutch_sim.cores import period_ns
+from clutch_sim.factory import make_controller
+from clutch_tcu.supervisor import TcuCore
+from clutch_ros.lockstep import spin_fast
 
 NODE_NAME = "tcu_node"
 BLOCKS = (Block(None, TcuParams, exclude=("graph",)), Block("graph", TcuGraphParams))
@@ -48,9 +54,6 @@ BLOCKS = (Block(None, TcuParams, exclude=("graph",)), Block("graph", TcuGraphPar
 class TcuNode(Node):
     def __init__(self, argv=None):
         super().__init__(NODE_NAME)
-        from clutch_plant.scenario import load_scenario, scenario_plant_params
-        from clutch_plant.simulator import MODE_CODES
-        from clutch_tcu.ros.cores import TcuCore, make_controller_for, period_ns
 
         files = params_files(sys.argv if argv is None else argv)
         source = " + ".join(str(f) for f in files) or "<ros parameters>"
@@ -58,7 +61,7 @@ class TcuNode(Node):
         self.tcu_params, self.graph = declare_blocks(self, BLOCKS, source)
         self.scenario = load_scenario(scenario_name)
         self.plant_params = scenario_plant_params(self.scenario)
-        self.controller = make_controller_for(self.graph.controller, self.scenario, self.plant_params,
+        self.controller = make_controller(self.graph.controller, self.scenario, self.plant_params,
                                               self.tcu_params)
         self.core = TcuCore(self.controller, self.scenario, self.plant_params, self.graph, engagements)
         self.mode_codes = MODE_CODES
@@ -71,7 +74,7 @@ class TcuNode(Node):
         self.pub_cmd = self.create_publisher(M.JointState, T.COMMANDS, qos)
         self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
         self.pub_timing = self.create_publisher(M.DiagnosticArray, T.TIMING, qos)
-        # raw subscriptions: the CDR bytes are decoded by clutch_tcu.ros.cdr (same values)
+        # raw subscriptions: the CDR bytes are decoded by clutch_ros.cdr (same values)
         self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos,
                                                  raw=True)
         self.sub_est = self.create_subscription(M.JointState, T.OBSERVER_ESTIMATE, self.on_estimate, sub_qos,
@@ -257,7 +260,6 @@ class TcuNode(Node):
                 "controller_step_last_ms": self.step_times[-1] * 1e3}))
 
     def run(self) -> int:
-        from clutch_tcu.ros.lockstep import spin_fast
         spin_fast(self, self.tick_period_s, self.on_tick)
         return 0
 

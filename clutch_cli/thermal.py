@@ -17,10 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
 
-from .fe import OUTPUT_NAMES
-from .flux import read_flux_csv, step_means
+from clutch_thermal.fe import OUTPUT_NAMES
+from clutch_thermal.flux import read_flux_csv, step_means
+from clutch_plant.params import facing_radii, load_plant_params
+from clutch_thermal import make_model
+from clutch_thermal.params import load_thermal_params
+from clutch_analysis.thermal_figures import plot_field, plot_temperatures
 
 __all__ = ["add_parser", "run", "run_flux"]
 
@@ -57,12 +61,10 @@ def _atomic_write(path: Path, text: str) -> None:
 
 
 def run(args) -> int:
-    from . import make_model
-    from .params import load_thermal_params
-
     t, q = read_flux_csv(args.flux)
     params = load_thermal_params(args.config)
-    model = make_model(args.model, params, interface_model=args.interface)
+    # the facing radii are the plant's (config/plant.yaml), the one definition
+    model = make_model(args.model, facing_radii(load_plant_params()), params, interface_model=args.interface)
     t_end, q_steps = step_means(t, q, model.dt_s)
     if len(q_steps) == 0:
         raise ConfigError(f"{args.flux}: history shorter than one model step ({model.dt_s:g} s)")
@@ -76,7 +78,6 @@ def run(args) -> int:
     lines += [f"{tt:.6f}," + ",".join(f"{v:.6f}" for v in row) for tt, row in zip(t_end, Y)]
     _atomic_write(out / "thermal.csv", "\n".join(lines) + "\n")
     if not args.no_figures:
-        from .figures import plot_field, plot_temperatures
         plot_temperatures(t_end, Y, out / "temperatures.png", f"clutch thermal ({args.model}): {Path(args.flux).name}")
         plot_field(model.field(), out / "field_end.png")
     peaks = {name: float(Y[:, j].max()) for j, name in enumerate(OUTPUT_NAMES)}

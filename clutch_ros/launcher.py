@@ -21,6 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Mapping, Sequence
+from clutch_core.config import config_dir
 
 __all__ = ["DomainLease", "allocate_domain", "node_env", "NodeProcess"]
 
@@ -95,7 +96,6 @@ def node_env(domain_id: int, base: Mapping[str, str] | None = None, *, localhost
 
 def fastdds_profiles_file() -> Path | None:
     """``config/fastdds_profiles.xml`` (writer heartbeat period; see the file), if present."""
-    from clutch_plant.config import config_dir
     p = config_dir() / "fastdds_profiles.xml"
     return p if p.is_file() else None
 

@@ -1,22 +1,20 @@
-"""``clutch run SCENARIO [--engagements N] [--bag DIR] [--realtime]``: the node graph over DDS.
+"""The node graph over DDS, run from one process: start the nodes, record the bag, watch the run.
 
 Starts ``thermal_node``, ``tcu_node`` and ``plant_node`` as separate processes, each in
 its own process group, on a private ``ROS_DOMAIN_ID`` with localhost-only discovery
-(:mod:`clutch_tcu.ros.launcher`), records every topic into one rosbag2 (MCAP, metadata
-version 9, written by ``rosbags`` from the serialized messages, :mod:`.recorder`), shows
-a progress bar of simulated time on stderr, and prints the per-engagement summary read
-back from the bag (:mod:`clutch_analysis.bag`).
+(:mod:`clutch_ros.launcher`), records every topic into one rosbag2 (MCAP, metadata
+version 9, written by ``rosbags`` from the serialized messages, :mod:`.recorder`) and shows
+a progress bar of simulated time on stderr.  ``clutch run`` (:mod:`clutch_cli.run`) is its
+command line.
 
 SIGINT/SIGTERM: the nodes are stopped (SIGINT to each group, then SIGTERM, SIGKILL), the
 messages already received are written and the bag is closed - it opens and holds every
-message up to the stop; exit code 130 (SIGINT) or 143 (SIGTERM).  An existing bag
-directory, an unknown scenario or a node refusing its parameters: one line, exit 2.
+message up to the stop.  An existing bag directory, an unknown scenario or a node refusing
+its parameters: :class:`~clutch_core.errors.ConfigError`.
 """
 
 from __future__ import annotations
 
-import argparse
-import datetime as _dt
 import os
 import signal
 import sys
@@ -24,14 +22,25 @@ import tempfile
 import time
 from pathlib import Path
 
-from clutch_plant.config import ConfigError, config_dir
+import rclpy
+import yaml
+from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["add_parser", "run", "node_commands", "run_graph"]
+from clutch_core import topics as T
+from clutch_core.config import ConfigError, config_dir
+from clutch_plant.scenario import load_scenario, scenario_plant_params
+from clutch_ros.launcher import NodeProcess, allocate_domain, node_env
+from clutch_ros.lockstep import Poller
+from clutch_ros.node_common import batch_dds_threads, pin_process, set_process_affinity
+from clutch_ros.recorder import BagRecorder
+
+__all__ = ["NODES", "EXPECTED_PUBLISHERS", "node_commands", "parse_extra", "run_graph", "GraphControl",
+           "wrapper_executable"]
 
 NODES = (
-    ("thermal_node", "clutch_thermal.thermal_node"),
-    ("tcu_node", "clutch_tcu.tcu_node"),
-    ("plant_node", "clutch_plant.plant_node"),
+    ("thermal_node", "clutch_ros.thermal_node"),
+    ("tcu_node", "clutch_ros.tcu_node"),
+    ("plant_node", "clutch_ros.plant_node"),
 )
 
 #: topic -> publishers the recorder must have discovered before the plant may start
@@ -40,33 +49,6 @@ EXPECTED_PUBLISHERS = {
     "truth/interface_temp_mean": 1, "observer/estimate": 1, "observer/interface_temp_mean": 1,
     "diagnostics": 3, "timing": 2, "graph/parameters": 1,
 }
-
-
-def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
-        "run", help="run a manoeuvre through the ROS 2 node graph and record a bag",
-        description="Run SCENARIO through plant_node, tcu_node and thermal_node (separate "
-                    "processes over DDS) and record every topic into a rosbag2 (MCAP).")
-    p.add_argument("scenario", metavar="SCENARIO",
-                   help="shipped name (launch1, launch2, launch_upshift) or path to a scenario YAML")
-    p.add_argument("--engagements", "-n", type=int, default=5,
-                   help="number of load cycles (default 5, the paper's section 5)")
-    p.add_argument("--bag", default=None,
-                   help="bag directory to create (must not exist; default rosbag2_<scenario>_<time>)")
-    p.add_argument("--realtime", action="store_true",
-                   help="wall-clock 100 Hz HIL mode (default: deterministic sim-time lockstep)")
-    p.add_argument("--controller", default=None,
-                   help="controller of tcu_node (default graph.yaml: mmpc)")
-    p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID to use (default: a free private id in 101..232)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
-                   help="extra ROS parameter for one node, e.g. tcu_node:graph.drop_command_fraction:=0.1")
-    p.add_argument("--ros2-run", action="store_true",
-                   help="start the nodes through the installed <prefix>/lib/clutch_tcu executables "
-                        "(what `ros2 run clutch_tcu <node>` starts) instead of `python -m`")
-    p.add_argument("--json", action="store_true", help="print the bag summary as JSON")
-    return p
 
 
 def _param_files(scenario) -> dict[str, list[Path]]:
@@ -108,7 +90,6 @@ def node_commands(scenario_arg: str, scenario, engagements: int, *, realtime: bo
 def _recorder_cpu_index(extra: dict[str, list[str]] | None) -> int:
     """``graph.cpu_index`` of plant_node (graph.yaml, or a ``--param`` override): the
     recorder runs on the plant's CPU."""
-    import yaml
     for p in reversed((extra or {}).get("plant_node", [])):
         if p.startswith("graph.cpu_index:="):
             try:
@@ -158,7 +139,7 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _parse_extra(items) -> dict[str, list[str]]:
+def parse_extra(items) -> dict[str, list[str]]:
     out: dict[str, list[str]] = {}
     for it in items:
         node, sep, rest = it.partition(":")
@@ -248,9 +229,6 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
     A node that dies mid-run ends the run after ``grace_s`` more seconds of recording
     (``completed`` False), so the survivors' reaction is in the bag.
     """
-    from clutch_plant.scenario import load_scenario, scenario_plant_params
-    from clutch_tcu.ros.launcher import NodeProcess, allocate_domain, node_env
-
     if engagements < 1:
         raise ConfigError(f"--engagements: must be >= 1 (got {engagements})")
     bag = Path(bag)
@@ -272,14 +250,6 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
                                            "FASTRTPS_DEFAULT_PROFILES_FILE") if k in env})
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="clutch_run_"))
     log_dir.mkdir(parents=True, exist_ok=True)
-
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    from clutch_tcu.ros import topics as T
-    from clutch_tcu.ros.lockstep import Poller
-    from clutch_tcu.ros.node_common import batch_dds_threads, pin_process, set_process_affinity
-    from clutch_tcu.ros.recorder import BagRecorder
 
     stop = {"sig": None}
 
@@ -421,39 +391,3 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
     result["recorder_cpu_s"] = time.process_time() - cpu0
     result["bag_bytes"] = sum(f.stat().st_size for f in bag.glob("*")) if bag.exists() else 0
     return result
-
-
-def default_bag(scenario_name: str) -> Path:
-    stamp = _dt.datetime.now().strftime("%Y%m%d_%H%M%S")
-    return Path(f"rosbag2_{Path(scenario_name).stem}_{stamp}")
-
-
-def run(args) -> int:
-    extra = _parse_extra(args.param)
-    bag = Path(args.bag) if args.bag else default_bag(args.scenario)
-    res = run_graph(args.scenario, args.engagements, bag, realtime=args.realtime, controller=args.controller,
-                    domain_id=args.domain_id, progress=not args.no_progress, extra_params=extra,
-                    wrappers=args.ros2_run)
-    n = sum(res.get("messages", {}).values())
-    if res["signal"] is not None:
-        name = signal.Signals(res["signal"]).name
-        print(f"clutch run: stopped by {name} at {res['sim_s']:.2f} s simulated; bag {bag} holds {n} messages",
-              file=sys.stderr)
-        return 128 + int(res["signal"])
-    if not res["completed"]:
-        bad = {k: v for k, v in res["node_exit"].items() if v not in (0, -2, -15)}
-        print(f"clutch run: error: the graph stopped at {res['sim_s']:.2f} s of {res['total_s']:.2f} s "
-              f"(node exit codes {bad or res['node_exit']}; logs in {res['log_dir']}); bag {bag} holds {n} messages",
-              file=sys.stderr)
-        return 1
-    print(f"clutch run: {args.scenario} x {args.engagements}: {res['sim_s']:.2f} s simulated in "
-          f"{res['wall_s']:.1f} s wall incl. start-up ({res.get('stepping_rtf', float('nan')):.1f}x real time "
-          f"while stepping), "
-          f"{n} messages -> {bag}", file=sys.stderr if args.json else sys.stdout)
-    try:
-        from clutch_analysis.analyze_cli import print_report
-        from clutch_analysis.bag import analyze_bag
-        print_report(analyze_bag(bag), as_json=args.json)
-    except ImportError:
-        pass
-    return 0

@@ -19,7 +19,9 @@ import sys
 import tempfile
 from typing import Callable, Sequence
 
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
+from clutch_ros.params import prevalidate
+from clutch_ros import steptrace
 
 __all__ = ["RUN_PARAMS", "declare_run_params", "node_main", "ensure_log_dir", "batch_dds_threads", "pin_process",
            "set_process_affinity"]
@@ -119,7 +121,6 @@ def node_main(node_name: str, make_node: Callable[[], object], prevalidate_block
     """Run one node; returns the exit code (2 = refused to start: bad parameters)."""
     argv = list(sys.argv if argv is None else argv)
     try:
-        from clutch_tcu.ros.params import prevalidate
         prevalidate(argv, node_name, prevalidate_blocks, run_keys=RUN_PARAMS)
     except ConfigError as exc:
         print(f"{node_name}: error: {exc}", file=sys.stderr, flush=True)
@@ -136,7 +137,6 @@ def node_main(node_name: str, make_node: Callable[[], object], prevalidate_block
         return 2
     node = None
     rc = 0
-    from clutch_tcu.ros import steptrace
     steptrace.enable(node_name)             # profiling aid (CLUTCH_NODE_TRACE=DIR), else a no-op
     try:
         node = make_node()

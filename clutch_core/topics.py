@@ -32,7 +32,7 @@ commands            actuator: position = position command [m]; engine: effort = 
                     [rad/s] (what the observer's heat flux is built from);
                     engine_ref / clutch_ref: velocity = the controller's speed references
                     [rad/s] (NaN if it has none); mode: position = mode code
-                    (``clutch_plant.simulator.MODE_CODES``)
+                    (``clutch_sim.simulator.MODE_CODES``)
 ==================  ===================================================================
 
 Unused fields of a row are NaN.  Temperatures (``sensor_msgs/Temperature``):
@@ -49,9 +49,6 @@ the wall-clock figures (step time, jitter) - the one topic that differs between 
 """
 
 from __future__ import annotations
-
-#: [K] 0 degC (SI definition): sensor_msgs/Temperature holds degC
-KELVIN_OFFSET = 273.15
 
 CLOCK = "/clock"
 MEASUREMENTS = "measurements"

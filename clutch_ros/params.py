@@ -1,10 +1,10 @@
-"""ROS 2 parameters declared from the frozen dataclass schemas (``clutch_plant.config``).
+"""ROS 2 parameters declared from the frozen dataclass schemas (``clutch_core.config``).
 
 A node's own YAML section (``<node>: ros__parameters:``, given with ``--params-file``) is
 what rcl loads as parameter overrides.  Every leaf of the node's dataclasses is declared
-with a :class:`ParameterDescriptor` built from :func:`clutch_plant.config.flat_schema`
+with a :class:`ParameterDescriptor` built from :func:`clutch_core.config.flat_schema`
 (description, unit, range; read-only), and the values read back are turned into the frozen
-dataclass by :func:`clutch_plant.config.from_mapping` - the same validator the CLI uses -
+dataclass by :func:`clutch_core.config.from_mapping` - the same validator the CLI uses -
 so a bad value gives the same one-line :class:`ConfigError` naming the file and the field.
 
 Before ``rclpy.init`` the node validates its ``--params-file`` files with
@@ -22,7 +22,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
-from clutch_plant.config import ConfigError, flat_schema, from_mapping, unflatten
+from clutch_core.config import ConfigError, flat_schema, from_mapping, unflatten
 
 __all__ = ["Block", "params_files", "prevalidate", "declare_blocks", "type_of"]
 

@@ -8,6 +8,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from clutch_analysis.figures import temperature_figure
+from clutch_thermal.fe import OUTPUT_NAMES
+from clutch_core.geometry import uniform_pressure_mean_radius_m
 
 __all__ = ["plot_temperatures", "plot_field"]
 
@@ -24,9 +27,7 @@ def plot_temperatures(t_s: np.ndarray, temps_k: np.ndarray, path: str | Path, ti
     """Interface (solid) and cushion side (dashed) vs time at Ri, Rm, Re; ``temps_k`` (n, 6)
     in ``fe.OUTPUT_NAMES`` order.  Drawn by :func:`clutch_analysis.figures.temperature_figure`
     (one figure style for ``clutch simulate`` and ``clutch thermal``)."""
-    from clutch_analysis.figures import temperature_figure
 
-    from .fe import OUTPUT_NAMES
     series = {"t_s": np.asarray(t_s, float)}
     series.update({name: np.asarray(temps_k)[:, j] for j, name in enumerate(OUTPUT_NAMES)})
     return temperature_figure(series, Path(path), title)
@@ -34,7 +35,6 @@ def plot_temperatures(t_s: np.ndarray, temps_k: np.ndarray, path: str | Path, ti
 
 def _radii_mm(r_facing_mm):
     """Inner, mean (uniform-pressure R_m) and outer radius of the facing [mm]."""
-    from clutch_plant.params import uniform_pressure_mean_radius_m
     ri, re = float(r_facing_mm.min()), float(r_facing_mm.max())
     return ri, uniform_pressure_mean_radius_m(ri, re), re
 

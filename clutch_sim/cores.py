@@ -10,7 +10,7 @@ Time base: control step ``k`` starts at ``t_k = k * tc`` (``tc`` =
 1. plant: measurement ``k`` (after the cycle reset at a cycle start);
 2. TCU: command ``k`` from measurement ``k`` and observer estimate ``k``;
 3. plant: integrates period ``k`` with command ``k`` exactly as
-   :func:`clutch_plant.simulator.simulate` does (``substeps_per_period`` sub-steps; the
+   :func:`clutch_sim.simulator.simulate` does (``substeps_per_period`` sub-steps; the
    truth thermal model is fed the plant's clutch heat over its step divided by
    ``n_pairs * A * dt``); its truth sample is stamped ``t_{k+1}`` (end of the period,
    before a cycle reset), like one row of the simulator's series;
@@ -26,13 +26,13 @@ observer's estimate is stale.
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import dataclass
 
-from clutch_tcu.interface import ClutchTemps, PlantCommand, PlantOutput, TcuCommand, TcuMeasurement, ThermalState
+from clutch_core.interface import PlantCommand, PlantOutput, TcuMeasurement, ThermalState
+from clutch_plant.plant import Plant
+from clutch_tcu.supervisor import TcuCore
 
-__all__ = ["PlantCore", "PlantSample", "TcuCore", "TcuStatus", "ObserverCore", "run_inprocess",
-           "period_ns", "make_controller_for"]
+__all__ = ["PlantCore", "PlantSample", "ObserverCore", "run_inprocess", "period_ns"]
 
 
 def period_ns(control_period_s: float) -> int:
@@ -59,8 +59,6 @@ class PlantCore:
     """Plant + truth thermal model for ``engagements`` load cycles of ``scenario``."""
 
     def __init__(self, scenario, plant_params, thermal, engagements: int):
-        from clutch_plant.plant import Plant
-
         if engagements < 1:
             raise ValueError("engagements must be >= 1")
         sim = plant_params.sim
@@ -146,93 +144,6 @@ class PlantCore:
                            heat_power_w=p, heat_flux_w_m2=p / self.two_a,
                            engagement=self.engagement_of(k), clutch_energy_j=heat_j,
                            engine_work_j=work_j)
-
-
-@dataclass(frozen=True)
-class TcuStatus:
-    level: str               # 'ok' | 'warn' | 'error'
-    message: str
-    safe: bool
-    fallback: bool
-
-
-def make_controller_for(name: str, scenario, plant_params, tcu_params=None):
-    """The controller ``name`` (``clutch_tcu.controllers``); the mMPC gets ``tcu_params``."""
-    if name in ("mmpc", "mmpc_ambient") and tcu_params is not None:
-        from clutch_tcu import mmpc
-        cls = mmpc.MmpcController if name == "mmpc" else mmpc.MmpcAmbientController
-        return cls(scenario, plant_params, tcu_params)
-    from clutch_tcu.controllers import make_controller
-    return make_controller(name, scenario, plant_params)
-
-
-class TcuCore:
-    """The controller plus the TCU's supervision (reset per cycle, safe state, fallback)."""
-
-    def __init__(self, controller, scenario, plant_params, graph, engagements: int):
-        self.controller = controller
-        self.g = graph
-        self.tc = plant_params.sim.control_period_s
-        self.n_ctrl = int(round(scenario.cycle_s / self.tc))
-        self.engagements = engagements
-        self.fallback_temps = ClutchTemps(graph.fallback_facing_temp_k, graph.fallback_cushion_temp_k)
-        self._cycle = -1
-        self.fallback = False
-        self.safe = False
-        self._rng = random.Random(graph.drop_seed)
-        self.n_dropped = 0
-        self.n_fallback_steps = 0
-
-    def _set_fallback(self, on: bool) -> None:
-        if on != self.fallback:
-            self.fallback = on
-            setm = getattr(self.controller, "set_temperature_model", None)
-            if setm is not None:
-                setm("conservative" if on else "estimate")
-
-    def step(self, k: int, meas: TcuMeasurement, est: ClutchTemps | None) -> TcuCommand:
-        """Command ``k``; ``est`` None (stale) = observer lost: conservative friction."""
-        cycle = k // self.n_ctrl
-        if cycle != self._cycle:
-            self._cycle = cycle
-            self.controller.reset()
-        self.safe = False
-        self._set_fallback(est is None)
-        if est is None:
-            self.n_fallback_steps += 1
-            temps = self.fallback_temps
-        else:
-            temps = est
-        return self.controller.step(meas, temps)
-
-    def safe_command(self, meas: TcuMeasurement | None, gear: int) -> TcuCommand:
-        """Safe state: clutch open, engine torque to idle (the controller's own if it has one)."""
-        self.safe = True
-        sc = getattr(self.controller, "safe_command", None)
-        if sc is not None and meas is not None:
-            return sc(meas)
-        return TcuCommand(actuator_pos_cmd_m=self.g.safe_actuator_pos_m,
-                          engine_torque_cmd_nm=self.g.safe_engine_torque_nm,
-                          gear_cmd=int(gear), clutch_torque_est_nm=0.0, mode="safe")
-
-    def drop_this_command(self) -> bool:
-        """Fault injection: True for a ``drop_command_fraction`` of the commands (seeded)."""
-        if self.g.drop_command_fraction <= 0.0:
-            return False
-        drop = self._rng.random() < self.g.drop_command_fraction
-        self.n_dropped += int(drop)
-        return drop
-
-    def status(self, meas_age_periods: int | None = None) -> TcuStatus:
-        if self.safe:
-            age = "" if meas_age_periods is None else f" for {meas_age_periods} control periods"
-            return TcuStatus("error", f"measurements stale{age}: safe state (clutch open, engine to idle)",
-                             True, self.fallback)
-        if self.fallback:
-            return TcuStatus("warn", "observer estimate stale: conservative friction "
-                             f"(facing {self.fallback_temps.facing_temp_k:.1f} K, cushion "
-                             f"{self.fallback_temps.cushion_temp_k:.1f} K)", False, True)
-        return TcuStatus("ok", "tracking", False, False)
 
 
 class ObserverCore:

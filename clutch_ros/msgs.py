@@ -1,8 +1,8 @@
 """Message <-> dataclass conversion and the QoS profiles of the graph (rclpy side).
 
-The layout of each message is documented in :mod:`clutch_tcu.ros.topics`.  The per-step
+The layout of each message is documented in :mod:`clutch_core.topics`.  The per-step
 builders take ``raw=True`` to return the serialized (CDR) bytes directly
-(:mod:`clutch_tcu.ros.cdr`: same message, ~20x cheaper to publish than the object).  Times are
+(:mod:`clutch_ros.cdr`: same message, ~20x cheaper to publish than the object).  Times are
 integer nanoseconds (``stamp_ns``); the control step ``k`` is stamped ``k * dt_ns``, so
 stamps are exact and two runs give identical bytes.  ``sensor_msgs/Temperature`` holds
 degrees Celsius by its definition: ``temp_c = temp_k - 273.15`` at this boundary only.
@@ -20,11 +20,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Temperature
 
-from clutch_tcu.interface import PlantOutput, TcuCommand, TcuMeasurement, ThermalState
-from clutch_tcu.ros import cdr, topics
+from clutch_core.interface import PlantOutput, TcuCommand, TcuMeasurement, ThermalState
+from clutch_ros import cdr
+from clutch_core import topics
+from clutch_core.units import KELVIN_OFFSET
 
 NAN = math.nan
-KELVIN_OFFSET = topics.KELVIN_OFFSET
 
 
 def publisher_qos(depth: int) -> QoSProfile:
@@ -149,7 +150,7 @@ def truth_driveline_msg(out: PlantOutput, stamp_ns_: int, raw: bool = False):
 
 
 def truth_clutch_state_msg(sample, stamp_ns_: int, missed_deadlines: int, raw: bool = False):
-    """``sample``: :class:`clutch_tcu.ros.cores.PlantSample` (period means, counters)."""
+    """``sample``: :class:`clutch_sim.cores.PlantSample` (period means, counters)."""
     out = sample.out
     vals = [out.clutch_capacity_nm, sample.heat_power_w, sample.heat_flux_w_m2,
             1.0 if out.locked else 0.0, out.vehicle_accel_m_s2, sample.engagement,
@@ -217,7 +218,7 @@ def temperature_k(msg: Temperature) -> float:
 def thermal_msgs(state: ThermalState, stamp_ns_: int, side: str, raw: bool = False):
     """-> list of (topic, Temperature) for ``state``: both surfaces at the three radii.
 
-    ``raw``: the messages as CDR bytes (:mod:`clutch_tcu.ros.cdr`)."""
+    ``raw``: the messages as CDR bytes (:mod:`clutch_ros.cdr`)."""
     out = []
     for s in topics.SURFACES:
         for r in topics.RADII:

@@ -1,14 +1,14 @@
 """``clutch simulate SCENARIO``: batch simulation in-process (no DDS).
 
 Writes into ``--out DIR`` (default ``results/<scenario>``): ``timeseries.csv`` (one row
-per control period, columns :data:`clutch_plant.simulator.SERIES_KEYS`), figures like
+per control period, columns :data:`clutch_sim.simulator.SERIES_KEYS`), figures like
 the paper's Figures 6-14 (and 16 when temperatures are modelled) and ``summary.json``;
 prints the summary (``--json``: as JSON on stdout).
 
 Everything is validated and simulated before anything is written; outputs go to a
 temporary directory next to DIR and are then moved in (one ``os.replace`` per file),
 so a failed run leaves DIR as it was.  Bad input raises
-:class:`~clutch_plant.config.ConfigError` (one line, exit code 2 from ``clutch``).
+:class:`~clutch_core.config.ConfigError` (one line, exit code 2 from ``clutch``).
 """
 
 from __future__ import annotations
@@ -24,11 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from clutch_plant.config import ConfigError
+from clutch_analysis.figures import write_figures
+from clutch_core.config import ConfigError
+from clutch_plant.scenario import load_scenario, scenario_plant_params
+from clutch_sim.factory import DEFAULT_CONTROLLER, THERMAL_KINDS, make_controller, make_thermal
+from clutch_sim.simulator import SERIES_KEYS, simulate
+from clutch_analysis.metrics import engagement_metrics
 
-__all__ = ["add_parser", "run", "summary_dict", "write_csv", "make_thermal"]
-
-THERMAL_KINDS = ("lumped", "full", "rom")
+__all__ = ["add_parser", "run", "summary_dict", "write_csv"]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -40,32 +43,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="number of load cycles (default 5, as the paper's section 5)")
     p.add_argument("--out", default=None, help="output directory (default results/<scenario>)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    p.add_argument("--controller", default="mmpc", help="controller name (default mmpc; baseline = PI comparator)")
+    p.add_argument("--controller", default=DEFAULT_CONTROLLER,
+                   help=f"controller name (default {DEFAULT_CONTROLLER}; baseline = PI comparator)")
     p.add_argument("--thermal", default=None, choices=THERMAL_KINDS,
-                   help="thermal model (default: full if clutch_thermal provides it, else lumped)")
+                   help="truth thermal model (default: full, the FE model)")
     return p
-
-
-def make_thermal(kind, plant_params):
-    """(model, kind) for ``kind`` in lumped/full/rom/None (None = full if available)."""
-    from clutch_plant.lumped_thermal import LumpedThermalModel
-    dt = plant_params.sim.control_period_s
-    if kind == "lumped":
-        return LumpedThermalModel(plant_params, dt), "lumped"
-    try:
-        from clutch_thermal import make_model
-    except ImportError:
-        make_model = None
-    if make_model is None:
-        if kind is None:
-            return LumpedThermalModel(plant_params, dt), "lumped"
-        raise ConfigError(f"--thermal: {kind} model not available (clutch_thermal.make_model missing)")
-    try:
-        return make_model(kind or "full", dt_s=dt, plant_params=plant_params), kind or "full"
-    except (ImportError, NotImplementedError) as exc:
-        if kind is None:
-            return LumpedThermalModel(plant_params, dt), "lumped"
-        raise ConfigError(f"--thermal: {kind} model not available ({exc})") from None
 
 
 def _clean(v):
@@ -80,7 +62,8 @@ def _clean(v):
 
 def summary_dict(scenario, result, controller_name, thermal_kind, wall_s) -> dict:
     sim_t = float(result.series["t_s"][-1]) if len(result.series["t_s"]) else 0.0
-    engs = [{k: _clean(v) for k, v in e.items()} for e in result.engagements]
+    metrics = engagement_metrics(result.series)
+    engs = [{k: _clean(v) for k, v in e.items()} for e in metrics]
     for e, en in zip(engs, result.energy):
         e["energy_balance_residual_j"] = _clean(float(en["residual_j"]))
     s = result.series
@@ -90,7 +73,7 @@ def summary_dict(scenario, result, controller_name, thermal_kind, wall_s) -> dic
         "thermal": thermal_kind,
         "n_engagements": len(engs),
         "engagements": engs,
-        "total_energy_j": float(sum(e["energy_j"] for e in result.engagements)),
+        "total_energy_j": float(sum(e["energy_j"] for e in metrics)),
         "final_interface_k": _clean(float(s["interface_mean_k"][-1])) if len(s["t_s"]) else None,
         "max_interface_k": _clean(float(np.max(s["interface_mean_k"]))) if len(s["t_s"]) else None,
         "simulated_s": sim_t,
@@ -100,7 +83,6 @@ def summary_dict(scenario, result, controller_name, thermal_kind, wall_s) -> dic
 
 
 def write_csv(series, path) -> None:
-    from clutch_plant.simulator import SERIES_KEYS
     keys = [k for k in SERIES_KEYS if k in series]
     cols = np.column_stack([np.asarray(series[k], dtype=float) for k in keys])
     np.savetxt(path, cols, delimiter=",", header=",".join(keys), comments="", fmt="%.9g")
@@ -123,7 +105,6 @@ def _print_table(summary) -> None:
 
 
 def _write_outputs(out: Path, series, summary, name) -> list[Path]:
-    from clutch_analysis.figures import write_figures
     out = out.resolve()
     parent = out.parent
     try:
@@ -150,10 +131,6 @@ def _write_outputs(out: Path, series, summary, name) -> list[Path]:
 
 
 def run(args) -> int:
-    from clutch_plant.scenario import load_scenario, scenario_plant_params
-    from clutch_plant.simulator import simulate
-    from clutch_tcu.controllers import make_controller
-
     if args.engagements < 1:
         raise ConfigError(f"--engagements: must be >= 1 (got {args.engagements})")
     scenario = load_scenario(args.scenario)
@@ -172,27 +149,3 @@ def run(args) -> int:
         _print_table(summary)
         print(f"wrote {out}/ (timeseries.csv, summary.json, *.png)")
     return 0
-
-
-def main(argv=None) -> int:
-    """``python -m clutch_plant.simulate_cli SCENARIO ...``: ``clutch simulate`` alone.
-
-    Same argument parsing and error handling as the ``clutch`` dispatcher
-    (:func:`clutch_tcu.cli.main`), restricted to this subcommand.
-    """
-    import sys
-
-    from clutch_tcu.cli import build_parser
-
-    parser = build_parser({"simulate": sys.modules[__name__]})
-    args = parser.parse_args(["simulate", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return int(args._run(args) or 0)
-    except ConfigError as exc:
-        print(f"clutch simulate: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":  # pragma: no cover
-    import sys
-    sys.exit(main())

@@ -1,11 +1,11 @@
 """``clutch``: the user's entry point.
 
-Each subcommand lives in the package that owns it and exposes two functions::
+Each subcommand is a module of this package that exposes two functions::
 
     add_parser(subparsers) -> argparse.ArgumentParser   # registers its arguments
     run(args) -> int                                    # exit code
 
-Bad input anywhere raises :class:`clutch_plant.config.ConfigError` (or
+Bad input anywhere raises :class:`clutch_core.config.ConfigError` (or
 :class:`InputError`); ``main`` turns it into one line on stderr and exit code 2,
 without a traceback.
 """
@@ -13,34 +13,21 @@ without a traceback.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
-from clutch_plant.config import ConfigError
+from clutch_cli import analyze, diagnose, generate, run, simulate, thermal
+from clutch_core.errors import InputError
 
-#: subcommand -> module implementing add_parser/run (imported lazily, so
-#: ``clutch simulate`` never imports rclpy)
+#: subcommand -> module implementing add_parser/run (``clutch run`` loads its rclpy side only
+#: when it runs, so ``clutch simulate`` never imports rclpy)
 SUBCOMMANDS = {
-    "simulate": "clutch_plant.simulate_cli",
-    "thermal": "clutch_thermal.cli",
-    "run": "clutch_tcu.ros.run_cli",
-    "analyze": "clutch_analysis.analyze_cli",
-    "diagnose": "clutch_analysis.diagnose_cli",
-    "generate-measured": "clutch_analysis.generate_cli",
+    "simulate": simulate,
+    "thermal": thermal,
+    "run": run,
+    "analyze": analyze,
+    "diagnose": diagnose,
+    "generate-measured": generate,
 }
-
-
-def _available():
-    mods = {}
-    for name, modname in SUBCOMMANDS.items():
-        try:
-            mods[name] = importlib.import_module(modname)
-        except ModuleNotFoundError as exc:
-            # Only a subcommand whose module is not there yet is skipped; a
-            # missing dependency inside an existing module is a real error.
-            if exc.name != modname and not modname.startswith(f"{exc.name}."):
-                raise
-    return mods
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):
@@ -53,7 +40,7 @@ class OneLineArgumentParser(argparse.ArgumentParser):
 
 
 def build_parser(mods=None) -> argparse.ArgumentParser:
-    mods = _available() if mods is None else mods
+    mods = SUBCOMMANDS if mods is None else mods
     parser = OneLineArgumentParser(prog="clutch", description="Virtual dry-clutch TCU")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, mod in mods.items():
@@ -67,7 +54,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
-    except ConfigError as exc:
+    except InputError as exc:
         print(f"clutch {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

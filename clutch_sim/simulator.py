@@ -19,7 +19,7 @@ Controllers may expose ``last_reference`` ((omega_e_ref, omega_c_ref) of their l
 rad/s) and ``last_step_time_s``; they are recorded (NaN when absent).
 
 Series (one sample per control period, at its end) are numpy arrays in
-``SimResult.series``; per-engagement metrics come from :mod:`clutch_analysis.metrics`.
+``SimResult.series``; per-engagement metrics come from :mod:`clutch_analysis.metrics` (the caller's).
 """
 
 from __future__ import annotations
@@ -29,10 +29,10 @@ from math import nan
 
 import numpy as np
 
+from clutch_core.interface import MODE_CODES, PlantCommand
 from clutch_plant.plant import Plant
-from clutch_tcu.interface import PlantCommand
 
-__all__ = ["SimResult", "simulate", "SERIES_KEYS", "MODE_CODES"]
+__all__ = ["SimResult", "simulate", "SERIES_KEYS"]
 
 SERIES_KEYS = (
     "t_s", "engagement", "omega_engine_rad_s", "omega_clutch_rad_s", "slip_rad_s",
@@ -45,15 +45,14 @@ SERIES_KEYS = (
     "omega_engine_ref_rad_s", "omega_clutch_ref_rad_s", "mpc_step_time_s",
 )
 
-#: TcuCommand.mode -> integer code in the ``mode`` series
-MODE_CODES = {"launch": 0, "lockup": 1, "engaged": 2, "shift_open": 3, "shift_sync": 4,
-              "shift_close": 5, "idle": 6, "safe": 7}
-
-
 @dataclass
 class SimResult:
+    """One closed-loop run: the series (one sample per control period) and the energy balance.
+
+    Per-engagement metrics: :func:`clutch_analysis.metrics.engagement_metrics` of ``series``.
+    """
+
     series: dict
-    engagements: list
     energy: list           # per engagement: Plant.energy() at the end of the cycle
 
 
@@ -63,8 +62,6 @@ def simulate(scenario, plant_params, controller, thermal, engagements: int = 1) 
     ``thermal``: any model with the thermal shape (``dt_s``, ``reset()``, ``step(flux)``,
     ``state()``); its ``dt_s`` must be a multiple of the control period.
     """
-    from clutch_analysis.metrics import engagement_metrics
-
     if engagements < 1:
         raise ValueError("engagements must be >= 1")
     sim = plant_params.sim
@@ -143,4 +140,4 @@ def simulate(scenario, plant_params, controller, thermal, engagements: int = 1) 
         energies.append(plant.energy())
     series = {k: np.asarray(v, dtype=bool if k == "locked" else (int if k in ("engagement", "gear", "mode") else float))
               for k, v in cols.items()}
-    return SimResult(series=series, engagements=engagement_metrics(series), energy=energies)
+    return SimResult(series=series, energy=energies)

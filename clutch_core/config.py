@@ -29,11 +29,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import sys
 import typing
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
+
+from clutch_core.errors import ConfigError
 
 __all__ = [
     "ConfigError",
@@ -47,10 +50,6 @@ __all__ = [
     "to_mapping",
     "read_text",
 ]
-
-
-class ConfigError(ValueError):
-    """Bad input: the message is one line naming the file and the field."""
 
 
 def param(unit: str, description: str, lo: float | None = None, hi: float | None = None,
@@ -70,7 +69,6 @@ def config_dir() -> Path:
     here = Path(__file__).resolve().parent.parent / "config"
     if here.is_dir():
         return here
-    import sys
     for base in (Path(sys.prefix), Path(sys.prefix) / "local"):
         cand = base / "share" / "clutch_tcu" / "config"
         if cand.is_dir():

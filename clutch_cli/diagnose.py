@@ -15,7 +15,15 @@ import json
 import math
 from pathlib import Path
 
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
+from clutch_analysis.diagnose import diagnose
+from clutch_analysis.measured import load_measured
+from clutch_plant.params import load_plant_params
+from clutch_thermal.params import load_thermal_params
+from clutch_analysis.candidates import PARAM_PATHS
+from clutch_plant.params import default_plant_path
+from clutch_thermal.params import default_path as default_thermal_path
+from clutch_analysis.diagnose import _unit
 
 __all__ = ["add_parser", "run", "write_report", "extended_yaml"]
 
@@ -34,10 +42,6 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from clutch_analysis.diagnose import diagnose
-    from clutch_analysis.measured import load_measured
-    from clutch_plant.params import load_plant_params
-    from clutch_thermal.params import load_thermal_params
 
     report = Path(args.report) if args.report else None
     if report is not None and report.exists():
@@ -151,9 +155,6 @@ def extended_yaml(nominal_text: str, node: str, values: dict[str, tuple[float, f
 
 def write_report(res, outdir: Path, *, plant_path=None, thermal_path=None) -> None:
     """report.md, diagnosis.json, figures and the extended parameter files in a new ``outdir``."""
-    from clutch_analysis.candidates import PARAM_PATHS
-    from clutch_plant.params import default_plant_path
-    from clutch_thermal.params import default_path as default_thermal_path
 
     outdir = Path(outdir)
     if outdir.exists():
@@ -279,5 +280,4 @@ def _figures(res, outdir: Path) -> list[str]:
 
 
 def _unit_of(c: str) -> str:
-    from clutch_analysis.diagnose import _unit
     return _unit(c)

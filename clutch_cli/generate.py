@@ -14,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from clutch_plant.config import ConfigError
+from clutch_core.config import ConfigError
+from clutch_analysis.generator import EFFECTS, draw_effect, generate, load_generator_settings, parse_recipe
+from clutch_analysis.measured import write_csv
 
 __all__ = ["add_parser", "run"]
 
@@ -40,8 +42,6 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from clutch_analysis.generator import EFFECTS, draw_effect, generate, load_generator_settings, parse_recipe
-    from clutch_analysis.measured import write_csv
 
     out = Path(args.out)
     if out.exists():

@@ -1,12 +1,37 @@
-"""Interface dataclasses shared by plant, controllers, thermal models and ROS adapters.
+"""Interface dataclasses, the TCU mode and the Protocols shared by every layer.
 
 Plain frozen dataclasses of floats: they are what a ROS node converts a message into
 before calling a pure ``step()``, and back.  SI units (REP 103); see docs/architecture.md.
+:class:`ThermalModel` and :class:`Controller` are the contracts the closed-loop stepper
+(:mod:`clutch_sim.loop`) takes its parts through.
 """
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+__all__ = ["ClutchTemps", "PlantCommand", "PlantOutput", "TcuMeasurement", "TcuCommand", "ThermalState",
+           "Mode", "MODE_CODES", "ThermalModel", "Controller"]
+
+
+class Mode(enum.StrEnum):
+    """What the TCU is doing (``TcuCommand.mode``); the integer code is its :data:`MODE_CODES` entry."""
+
+    LAUNCH = "launch"            # slipping launch from rest
+    LOCKUP = "lockup"            # closing the last slip, towards lock-up
+    ENGAGED = "engaged"          # locked, clutch closed
+    SHIFT_OPEN = "shift_open"    # up-shift: torque hand-over, clutch opening
+    SHIFT_SYNC = "shift_sync"    # up-shift: gear change, synchronizer
+    SHIFT_CLOSE = "shift_close"  # up-shift: clutch re-closing in the new gear
+    IDLE = "idle"                # before the launch, clutch open
+    SAFE = "safe"                # supervisor's safe state: clutch open, engine to idle
+
+
+#: mode -> integer code (the ``mode`` series of ``clutch simulate``, the ``mode`` row of ``commands``);
+#: keyed by the mode's string value, so a plain string and a :class:`Mode` find the same code
+MODE_CODES = {m.value: i for i, m in enumerate(Mode)}
 
 
 @dataclass(frozen=True)
@@ -66,7 +91,7 @@ class TcuCommand:
     engine_torque_cmd_nm: float
     gear_cmd: int
     clutch_torque_est_nm: float
-    mode: str                      # e.g. 'idle', 'launch', 'lockup', 'engaged', 'shift', 'safe'
+    mode: str                      # a :class:`Mode` value
 
 
 @dataclass(frozen=True)
@@ -92,3 +117,30 @@ class ThermalState:
 
     def clutch_temps(self) -> ClutchTemps:
         return ClutchTemps(self.facing_temp_k, self.cushion_temp_k)
+
+
+@runtime_checkable
+class ThermalModel(Protocol):
+    """A thermal model of one contact pair (FE, ROM or lumped): factored once for its ``dt_s``."""
+
+    dt_s: float
+
+    def reset(self) -> None:
+        """Back to the initial temperature field."""
+
+    def step(self, heat_flux_w_m2: float) -> ThermalState:
+        """Advance ``dt_s`` with the mean flux per contact pair over the step [W/m^2]."""
+
+    def state(self) -> ThermalState:
+        """The current temperatures."""
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A TCU control law for one manoeuvre (given at construction): baseline PI or mMPC."""
+
+    def reset(self) -> None:
+        """Start of a load cycle: the manoeuvre starts again."""
+
+    def step(self, meas: TcuMeasurement, temps: ClutchTemps) -> TcuCommand:
+        """Command for the control period that starts with ``meas``."""

@@ -1,7 +1,7 @@
 """``thermal_node``: the thermal observer - the reduced FE model driven by what the TCU knows.
 
 ``commands`` message (the TCU's clutch torque estimate and the slip it measured) ->
-:class:`clutch_tcu.ros.cores.ObserverCore` ``.on_command`` (ROM step with the estimated flux
+:class:`clutch_sim.cores.ObserverCore` ``.on_command`` (ROM step with the estimated flux
 per contact pair ``|T_est omega_sl| / (n_pairs A)``, eq. (4) and section 4) ->
 ``observer/estimate`` (mean-radius interface and cushion-side temperature, the TCU's input)
 stamped ``k+1``, and every ``radial_every_steps`` ``observer/<surface>_temp_<radius>``
@@ -27,13 +27,18 @@ import sys
 
 from rclpy.node import Node
 
-from clutch_tcu.ros import msgs as M
-from clutch_tcu.ros import steptrace as TR
-from clutch_tcu.ros import topics as T
-from clutch_tcu.ros.graph_params import ThermalGraphParams
-from clutch_tcu.ros.node_common import declare_run_params, node_main
-from clutch_tcu.ros.params import Block, declare_blocks, params_files
+from clutch_ros import msgs as M
+from clutch_ros import steptrace as TR
+from clutch_core import topics as T
+from clutch_ros.graph_params import ThermalGraphParams
+from clutch_ros.node_common import declare_run_params, node_main
+from clutch_ros.params import Block, declare_blocks, params_files
 from clutch_thermal.params import ThermalParams
+from clutch_plant.scenario import load_scenario, scenario_plant_params
+from clutch_thermal import make_model
+from clutch_sim.cores import ObserverCore, period_ns
+from clutch_ros.lockstep import spin_fast
+from clutch_plant.params import facing_radii
 
 NODE_NAME = "thermal_node"
 BLOCKS = (Block(None, ThermalParams, exclude=("graph",)), Block("graph", ThermalGraphParams))
@@ -42,9 +47,6 @@ BLOCKS = (Block(None, ThermalParams, exclude=("graph",)), Block("graph", Thermal
 class ThermalNode(Node):
     def __init__(self, argv=None):
         super().__init__(NODE_NAME)
-        from clutch_plant.scenario import load_scenario, scenario_plant_params
-        from clutch_thermal import make_model
-        from clutch_tcu.ros.cores import ObserverCore, period_ns
 
         files = params_files(sys.argv if argv is None else argv)
         source = " + ".join(str(f) for f in files) or "<ros parameters>"
@@ -52,7 +54,7 @@ class ThermalNode(Node):
         self.thermal_params, self.graph = declare_blocks(self, BLOCKS, source)
         self.scenario = load_scenario(scenario_name)
         self.plant_params = scenario_plant_params(self.scenario)
-        rom = make_model("rom", params=self.thermal_params, plant_params=self.plant_params)
+        rom = make_model("rom", facing_radii(self.plant_params), self.thermal_params)
         self.core = ObserverCore(rom, self.plant_params)
         self.dt_ns = period_ns(self.plant_params.sim.control_period_s)
         self.total_steps = int(round(self.scenario.cycle_s / self.plant_params.sim.control_period_s)) * self.engagements
@@ -63,7 +65,7 @@ class ThermalNode(Node):
         self.pub_est = self.create_publisher(M.JointState, T.OBSERVER_ESTIMATE, qos)
         self.pub_temp = {t: self.create_publisher(M.Temperature, t, qos) for t in T.temp_topics("observer")}
         self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
-        # raw subscriptions: the CDR bytes are decoded by clutch_tcu.ros.cdr (same values)
+        # raw subscriptions: the CDR bytes are decoded by clutch_ros.cdr (same values)
         self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command, sub_qos, raw=True)
         self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos,
                                                  raw=True)
@@ -93,7 +95,7 @@ class ThermalNode(Node):
 
     def publish_estimate(self, k: int, radial: bool) -> None:
         # the TCU's input first; the three-radius Temperature view every radial_every_steps
-        # (CDR bytes: clutch_tcu.ros.cdr, same content as the message objects)
+        # (CDR bytes: clutch_ros.cdr, same content as the message objects)
         self.pub_est.publish(M.estimate_msg(self.core.state, k * self.dt_ns, raw=True))
         if radial:
             for topic, msg in M.thermal_msgs(self.core.state, k * self.dt_ns, "observer", raw=True):
@@ -138,7 +140,6 @@ class ThermalNode(Node):
                 "heat_flux_est_w_m2": self.core.heat_flux_w_m2(torque_est, slip)}))
 
     def run(self) -> int:
-        from clutch_tcu.ros.lockstep import spin_fast
         spin_fast(self, 0.1, self.on_tick)
         return 0
 
