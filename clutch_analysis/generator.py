@@ -1,9 +1,9 @@
 """Synthetic "measured data" with one hidden effect (``clutch generate-measured``).
 
 This module stands in for a test rig: it runs the project's own models - the plant
-(:class:`clutch_plant.plant.Plant`, driven through ``step_replay`` by a bearing-position
-and engine-torque profile) and the *full* FE thermal model
-(:class:`clutch_thermal.fe.FullThermalModel`) - with a *hidden effect*: one or more
+(:class:`clutch_plant.plant.Plant`, driven by a bearing-position and engine-torque profile
+through :meth:`clutch_sim.loop.ClosedLoop.advance_replay`) and the *full* FE thermal model
+(:class:`clutch_thermal.fe.FullThermalModel`) in the closed-loop stepper - with a *hidden effect*: one or more
 plant / thermal parameters set away from their nominal values (``EFFECTS``), then
 records the channels of the measured-data schema with seeded Gaussian sensor noise.
 
@@ -36,6 +36,7 @@ from clutch_thermal.fe import FullThermalModel
 from clutch_thermal.params import load_thermal_params
 from clutch_plant.clutch_model import ClutchModel
 from clutch_plant.params import facing_radii
+from clutch_sim.loop import ClosedLoop
 
 __all__ = ["EFFECTS", "GeneratorSettings", "load_generator_settings", "draw_effect", "generate",
            "parse_recipe"]
@@ -235,10 +236,9 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
     if abs(st.sample_period_s - dt) > 1e-12:
         raise ConfigError(f"generator.sample_period_s {st.sample_period_s:g} s must equal the plant control "
                           f"period {dt:g} s")
-    nsub = pp.sim.substeps_per_period
-    h = dt / nsub
     radii = facing_radii(pp)
     th = FullThermalModel(tp, radii, dt)
+    loop = ClosedLoop(None, pp, th)        # the rig: plant + FE truth, driven by the profile below
     probe = np.array([[st.thermocouple_r_m, st.thermocouple_z_m]])
     dv = st.driver
     lever = pp.clutch.lever_ratio
@@ -265,7 +265,7 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
             plants[key] = Plant(mp)
         plant_obj = plants[key]
         plant_obj.set_road_grade(man.grade_rad)
-        plant_obj.reset(t_s=t, gear=1, engine_speed_rad_s=we_keep)
+        loop.start_cycle(gear=1, t_s=t, engine_speed_rad_s=we_keep, plant=plant_obj)
         integ = 0.0
         t0 = t
         phase_t = {"pause": man.pause_s, "launch": None, "engaged": man.engaged_s}
@@ -278,7 +278,7 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
         y_close0 = 0.0
         while True:
             tl = t - t_launch
-            temps_now = th.state()
+            temps_now = loop.th
             # ---- driver / ECU: inputs at the end of this period (sampled values)
             if phase == "pause":
                 y_cmd = 0.0
@@ -337,24 +337,14 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
             if te_cmd > tmax or te_cmd < tmin:
                 integ -= err * dt   # anti-windup
             te_cmd = min(max(te_cmd, tmin), tmax)
-            temps = th.state().clutch_temps()
-            for s in range(nsub):
-                f = (s + 1) / nsub
-                plant_obj.step_replay(y_prev + (y_cmd - y_prev) * f, te_prev + (te_cmd - te_prev) * f, 1, temps, h)
-                if braking:
-                    # rig brake: the vehicle (and, through the open clutch, the disc) to rest
-                    r = plant_obj.r
-                    plant_obj.ww = max(0.0, plant_obj.ww - dv.brake_decel_m_s2 / r * h)
-                    plant_obj.wc = plant_obj.ww * plant_obj.ratios[1]
-                    plant_obj.theta = 0.0
+            # rig brake: the vehicle (and, through the open clutch, the disc) to rest
+            loop.advance_replay(y_prev, y_cmd, te_prev, te_cmd, 1,
+                                brake_decel_m_s2=dv.brake_decel_m_s2 if braking else None)
             y_prev, te_prev = y_cmd, te_cmd
-            q = (plant_obj.clutch_heat_j - getattr(plant_obj, "_gen_heat0", 0.0))
-            plant_obj._gen_heat0 = plant_obj.clutch_heat_j
-            q_w_m2 = max(q, 0.0) / (dt * pp.clutch.n_pairs * pp.clutch.area_m2)
-            th.step(q_w_m2)
-            rec["flux"].append(q_w_m2)
+            smp = loop.complete()
+            rec["flux"].append(smp.heat_flux_w_m2)
             t = t0 + (round((t - t0) / dt) + 1) * dt
-            out = plant_obj.output()
+            out = smp.out
             rec["t_s"].append(t)
             rec["engagement"].append(k_eng)
             rec["omega_engine_rad_s"].append(out.omega_engine_rad_s)
@@ -367,14 +357,13 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
             rec["road_grade_rad"].append(man.grade_rad)
             rec["vehicle_mass_kg"].append(man.mass_kg)
             rec["tc"].append(float(th.probe_temps(probe)[0]))
-            rec["facing_k"].append(th.state().facing_temp_k)
+            rec["facing_k"].append(smp.thermal.facing_temp_k)
             if plant_obj.stalled:
                 raise ConfigError(f"generator: engine stalled in engagement {k_eng} ({name}); the manoeuvre "
                                   "asks more than the engine gives")
             if phase == "open" and plant_obj.ww <= 0.0 and t - t_open >= dv.open_s:
                 break
         we_keep = plant_obj.we
-        plant_obj._gen_heat0 = 0.0
     arr = {k: np.asarray(v, float) for k, v in rec.items()}
     n = arr["t_s"].size
     ns = st.noise

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from clutch_analysis.bag import analyze_bag
 from clutch_analysis.report import print_report
+from clutch_plant.scenario import load_scenario
 
 __all__ = ["add_parser", "run"]
 
@@ -39,14 +40,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "processes over DDS) and record every topic into a rosbag2 (MCAP).")
     p.add_argument("scenario", metavar="SCENARIO",
                    help="shipped name (launch1, launch2, launch_upshift) or path to a scenario YAML")
-    p.add_argument("--engagements", "-n", type=int, default=5,
-                   help="number of load cycles (default 5, the paper's section 5)")
+    p.add_argument("--engagements", "-n", type=int, default=None,
+                   help="number of load cycles (default: the scenario's load_cycles, 5 as the paper's section 5)")
     p.add_argument("--bag", default=None,
                    help="bag directory to create (must not exist; default rosbag2_<scenario>_<time>)")
     p.add_argument("--realtime", action="store_true",
                    help="wall-clock 100 Hz HIL mode (default: deterministic sim-time lockstep)")
     p.add_argument("--controller", default=None,
-                   help="controller of tcu_node (default graph.yaml: mmpc)")
+                   help="controller of tcu_node (default: graph.yaml's, clutch_tcu.controllers.DEFAULT_CONTROLLER)")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID to use (default: a free private id in 101..232)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -68,7 +69,8 @@ def run(args) -> int:
     graph_run = importlib.import_module(GRAPH_RUN_MODULE)
     extra = graph_run.parse_extra(args.param)
     bag = Path(args.bag) if args.bag else default_bag(args.scenario)
-    res = graph_run.run_graph(args.scenario, args.engagements, bag, realtime=args.realtime, controller=args.controller,
+    n = load_scenario(args.scenario).load_cycles if args.engagements is None else args.engagements
+    res = graph_run.run_graph(args.scenario, n, bag, realtime=args.realtime, controller=args.controller,
                     domain_id=args.domain_id, progress=not args.no_progress, extra_params=extra,
                     wrappers=args.ros2_run)
     n = sum(res.get("messages", {}).values())
@@ -83,7 +85,7 @@ def run(args) -> int:
               f"(node exit codes {bad or res['node_exit']}; logs in {res['log_dir']}); bag {bag} holds {n} messages",
               file=sys.stderr)
         return 1
-    print(f"clutch run: {args.scenario} x {args.engagements}: {res['sim_s']:.2f} s simulated in "
+    print(f"clutch run: {args.scenario} x {n}: {res['sim_s']:.2f} s simulated in "
           f"{res['wall_s']:.1f} s wall incl. start-up ({res.get('stepping_rtf', float('nan')):.1f}x real time "
           f"while stepping), "
           f"{n} messages -> {bag}", file=sys.stderr if args.json else sys.stdout)

@@ -28,7 +28,7 @@ from clutch_analysis.figures import write_figures
 from clutch_core.config import ConfigError
 from clutch_plant.scenario import load_scenario, scenario_plant_params
 from clutch_sim.factory import DEFAULT_CONTROLLER, THERMAL_KINDS, make_controller, make_thermal
-from clutch_sim.simulator import SERIES_KEYS, simulate
+from clutch_sim.simulator import DEFAULT_TEMPS, SERIES_KEYS, TEMPS_KINDS, simulate
 from clutch_analysis.metrics import engagement_metrics
 
 __all__ = ["add_parser", "run", "summary_dict", "write_csv"]
@@ -39,14 +39,17 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                               description="Simulate SCENARIO closed loop, N load cycles.")
     p.add_argument("scenario", metavar="SCENARIO",
                    help="shipped name (launch1, launch2, launch_upshift) or path to a scenario YAML")
-    p.add_argument("--engagements", "-n", type=int, default=5,
-                   help="number of load cycles (default 5, as the paper's section 5)")
+    p.add_argument("--engagements", "-n", type=int, default=None,
+                   help="number of load cycles (default: the scenario's load_cycles, 5 as the paper's section 5)")
     p.add_argument("--out", default=None, help="output directory (default results/<scenario>)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--controller", default=DEFAULT_CONTROLLER,
                    help=f"controller name (default {DEFAULT_CONTROLLER}; baseline = PI comparator)")
     p.add_argument("--thermal", default=None, choices=THERMAL_KINDS,
                    help="truth thermal model (default: full, the FE model)")
+    p.add_argument("--temps", default=DEFAULT_TEMPS, choices=TEMPS_KINDS,
+                   help=f"temperatures the controller sees (default {DEFAULT_TEMPS}: the thermal observer's "
+                        "estimate, as in the ROS graph; truth: the truth thermal model's)")
     return p
 
 
@@ -71,6 +74,7 @@ def summary_dict(scenario, result, controller_name, thermal_kind, wall_s) -> dic
         "scenario": scenario.name,
         "controller": controller_name,
         "thermal": thermal_kind,
+        "temps": result.temps,
         "n_engagements": len(engs),
         "engagements": engs,
         "total_energy_j": float(sum(e["energy_j"] for e in metrics)),
@@ -131,14 +135,15 @@ def _write_outputs(out: Path, series, summary, name) -> list[Path]:
 
 
 def run(args) -> int:
-    if args.engagements < 1:
-        raise ConfigError(f"--engagements: must be >= 1 (got {args.engagements})")
     scenario = load_scenario(args.scenario)
+    n = scenario.load_cycles if args.engagements is None else args.engagements
+    if n < 1:
+        raise ConfigError(f"--engagements: must be >= 1 (got {n})")
     params = scenario_plant_params(scenario)
     controller = make_controller(args.controller, scenario, params)
     thermal, kind = make_thermal(args.thermal, params)
     t0 = time.perf_counter()
-    result = simulate(scenario, params, controller, thermal, args.engagements)
+    result = simulate(scenario, params, controller, thermal, n, temps=args.temps)
     wall = time.perf_counter() - t0
     summary = summary_dict(scenario, result, args.controller, kind, wall)
     out = Path(args.out) if args.out else Path("results") / scenario.name

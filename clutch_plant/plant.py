@@ -52,6 +52,7 @@ import bisect
 import math
 
 from clutch_plant.clutch_model import model_for
+from clutch_core.geometry import heat_flux_per_pair_w_m2
 from clutch_core.interface import ClutchTemps, PlantCommand, PlantOutput, TcuMeasurement
 
 __all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m"]
@@ -235,7 +236,7 @@ class Plant:
             slip_rad_s=self.we - self.wc, actuator_pos_m=self.y, engine_torque_nm=self.te,
             clutch_torque_nm=self.tf, clutch_capacity_nm=self.cap, locked=self.locked,
             vehicle_speed_m_s=v, vehicle_accel_m_s2=self.accel, heat_power_w=self.q_w,
-            heat_flux_w_m2=self.q_w / self.n_pairs / self.area,
+            heat_flux_w_m2=heat_flux_per_pair_w_m2(self.q_w, self.n_pairs, self.area),
             gear=self.gear if not self.syncing else 0)
 
     # ------------------------------------------------------------------ stepping
@@ -445,3 +446,11 @@ class Plant:
             self.gear = self.target_gear
             self.syncing = False
             self.theta = 0.0
+
+    # ------------------------------------------------------------------ test rig
+    def brake(self, decel_m_s2: float, dt_s: float) -> None:
+        """Rig brake for ``dt_s``: the vehicle towards rest at ``decel_m_s2``; the disc follows it
+        through the engaged gear (clutch open), the drive shaft unloaded (no energy accounts)."""
+        self.ww = max(0.0, self.ww - decel_m_s2 / self.r * dt_s)
+        self.wc = self.ww * self.ratios[self.gear]
+        self.theta = 0.0

@@ -1,7 +1,7 @@
 """Manoeuvres (load cycles) of the paper's sections 3 and 5: schema of ``config/scenarios/*.yaml``.
 
 A scenario is one load cycle of ``cycle_s`` seconds, repeated N times by the simulator
-(section 5): each cycle is a launch from rest (engine at idle, clutch open, gear
+(section 5; ``load_cycles`` of them unless the run says otherwise): each cycle is a launch from rest (engine at idle, clutch open, gear
 ``launch.gear``), the slip phase up to lock-up near ``launch.lock_s``, the engaged phase,
 and optionally a 1st-2nd up-shift.  After the cycle the vehicle is returned to rest:
 the braking energy does not pass the clutch, the thermal state carries over.
@@ -89,6 +89,8 @@ class Scenario:
     description: str = param("-", "what the manoeuvre is")
     plant_params_file: str = param("-", "plant parameter file relative to this file ('' = config/plant.yaml)")
     cycle_s: float = param("s", "duration of one load cycle (launch + engaged phase)", 0.1, 1000.0)
+    load_cycles: int = param("-", "load cycles of a run when none is given (clutch simulate/run -n, the "
+                             "launch file's engagements)", 1, 1000)
     road_grade_rad: float = param("rad", "road grade, positive uphill", -0.3, 0.3)
     engine_ref: EngineReferenceSpec
     launch: LaunchSpec

@@ -150,7 +150,7 @@ def truth_driveline_msg(out: PlantOutput, stamp_ns_: int, raw: bool = False):
 
 
 def truth_clutch_state_msg(sample, stamp_ns_: int, missed_deadlines: int, raw: bool = False):
-    """``sample``: :class:`clutch_sim.cores.PlantSample` (period means, counters)."""
+    """``sample``: :class:`clutch_sim.loop.PlantSample` (period means, counters)."""
     out = sample.out
     vals = [out.clutch_capacity_nm, sample.heat_power_w, sample.heat_flux_w_m2,
             1.0 if out.locked else 0.0, out.vehicle_accel_m_s2, sample.engagement,

@@ -1,8 +1,8 @@
 """``plant_node``: vehicle, engine, actuator and clutch with the FULL thermal model as truth.
 
-A thin adapter over :class:`clutch_sim.cores.PlantCore` (which does per control
+A thin adapter over :class:`clutch_sim.loop.ClosedLoop` (which does per control
 period exactly what :func:`clutch_sim.simulator.simulate` does): command message ->
-:class:`PlantCommand` -> ``PlantCore.step`` -> messages.  No physics here.
+:class:`PlantCommand` -> ``ClosedLoop.advance``/``complete`` -> messages.  No physics here.
 
 Publishes (layout: :mod:`clutch_core.topics`): ``measurements`` (what a TCU measures:
 engine and disc speed, bearing position, ECU torque estimate), the truth topics
@@ -39,7 +39,7 @@ from clutch_ros.node_common import declare_run_params, node_main
 from clutch_ros.params import Block, declare_blocks, params_files
 from clutch_plant.scenario import load_scenario
 from clutch_sim.factory import make_thermal
-from clutch_sim.cores import PlantCore
+from clutch_sim.loop import ClosedLoop
 from clutch_ros.lockstep import Poller
 
 NODE_NAME = "plant_node"
@@ -64,7 +64,7 @@ class PlantNode(Node):
         self.params, self.graph = declare_blocks(self, BLOCKS, source)
         self.scenario = load_scenario(scenario_name)
         thermal, kind = make_thermal(self.graph.truth_thermal_model, self.params)
-        self.core = PlantCore(self.scenario, self.params, thermal, engagements)
+        self.core = ClosedLoop(self.scenario, self.params, thermal, engagements)
         self.thermal_kind = kind
 
         g = self.graph

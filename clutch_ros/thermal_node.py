@@ -1,7 +1,7 @@
 """``thermal_node``: the thermal observer - the reduced FE model driven by what the TCU knows.
 
 ``commands`` message (the TCU's clutch torque estimate and the slip it measured) ->
-:class:`clutch_sim.cores.ObserverCore` ``.on_command`` (ROM step with the estimated flux
+:class:`clutch_sim.loop.ThermalObserver` ``.on_command`` (ROM step with the estimated flux
 per contact pair ``|T_est omega_sl| / (n_pairs A)``, eq. (4) and section 4) ->
 ``observer/estimate`` (mean-radius interface and cushion-side temperature, the TCU's input)
 stamped ``k+1``, and every ``radial_every_steps`` ``observer/<surface>_temp_<radius>``
@@ -18,7 +18,7 @@ writer that delivered command ``k`` to this reader delivers every later one, so 
 estimates run without a gap from the rejoin on.  (Joining
 on a measurement mid-run would race the discovery of the TCU's ``commands`` writer: a
 command lost before that match would leave a hole right after the rejoin.)  Lost commands
-are bridged with the last torque and slip held (:class:`ObserverCore`).
+are bridged with the last torque and slip held (:class:`ThermalObserver`).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from clutch_ros.params import Block, declare_blocks, params_files
 from clutch_thermal.params import ThermalParams
 from clutch_plant.scenario import load_scenario, scenario_plant_params
 from clutch_thermal import make_model
-from clutch_sim.cores import ObserverCore, period_ns
+from clutch_sim.loop import ThermalObserver, period_ns
 from clutch_ros.lockstep import spin_fast
 from clutch_plant.params import facing_radii
 
@@ -55,7 +55,7 @@ class ThermalNode(Node):
         self.scenario = load_scenario(scenario_name)
         self.plant_params = scenario_plant_params(self.scenario)
         rom = make_model("rom", facing_radii(self.plant_params), self.thermal_params)
-        self.core = ObserverCore(rom, self.plant_params)
+        self.core = ThermalObserver(rom, self.plant_params)
         self.dt_ns = period_ns(self.plant_params.sim.control_period_s)
         self.total_steps = int(round(self.scenario.cycle_s / self.plant_params.sim.control_period_s)) * self.engagements
 

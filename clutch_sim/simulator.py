@@ -1,19 +1,23 @@
 """Batch simulator: scenario x N load cycles, closed loop, in-process (no DDS).
 
-Loop (the same public calls a ROS node makes, docs/architecture.md)::
+The loop is :class:`clutch_sim.loop.ClosedLoop` (the one stepper; the plant node and
+:func:`clutch_sim.cores.run_inprocess` use it too)::
 
     thermal.reset()                                          once: heat carries over
     for each engagement e (load cycle, section 5):
-        plant.reset(t_s=t, gear=launch gear); controller.reset()   vehicle back at rest
+        plant back at rest (launch gear); controller.reset()
         every control period (plant_params.sim.control_period_s):
-            cmd = controller.step(plant.measure(), temps)
-            plant.step(PlantCommand(cmd...), temps, substep_s)   x substeps_per_period
-            every thermal period: temps = thermal.step(mean flux of the period).clutch_temps()
+            cmd = controller.step(measurement, temps)
+            plant sub-steps under cmd (substeps_per_period)
+            every thermal period: truth = thermal.step(mean flux per pair of the period)
+            temps = the observer's estimate (temps="estimate") or truth (temps="truth")
 
-Returning the vehicle to rest between cycles models braking to a stop: the braking
-energy goes through the brakes, not the clutch.  The mean flux per contact pair fed to
-the thermal model is the plant's clutch heat over the thermal period / (n A dt), so the
-thermal model receives exactly the dissipated energy.
+``temps="estimate"``: the controller sees the thermal observer's estimate (the ROM driven
+by its own torque estimate x measured slip, :class:`clutch_sim.loop.ThermalObserver`) on
+the exact stamp clock ``k tc``, as the ROS graph's TCU does: the run reproduces
+:func:`clutch_sim.cores.run_inprocess` (and hence the sim-time graph) step for step.
+``temps="truth"``: the true temperatures on the plant's clock (the simulator's results
+before the observer existed, bit for bit).
 
 Controllers may expose ``last_reference`` ((omega_e_ref, omega_c_ref) of their last step,
 rad/s) and ``last_step_time_s``; they are recorded (NaN when absent).
@@ -29,10 +33,17 @@ from math import nan
 
 import numpy as np
 
-from clutch_core.interface import MODE_CODES, PlantCommand
-from clutch_plant.plant import Plant
+from clutch_core.interface import MODE_CODES
+from clutch_sim.factory import make_observer
+from clutch_sim.loop import ClosedLoop, ThermalObserver
 
-__all__ = ["SimResult", "simulate", "SERIES_KEYS"]
+__all__ = ["SimResult", "simulate", "SERIES_KEYS", "TEMPS_KINDS", "DEFAULT_TEMPS"]
+
+#: what the controller sees: the thermal observer's estimate (as in the ROS graph) or the truth
+TEMPS_KINDS = ("estimate", "truth")
+
+#: ``clutch simulate``'s default: the controller sees what a real TCU has, the observer's estimate
+DEFAULT_TEMPS = "estimate"
 
 SERIES_KEYS = (
     "t_s", "engagement", "omega_engine_rad_s", "omega_clutch_rad_s", "slip_rad_s",
@@ -45,99 +56,71 @@ SERIES_KEYS = (
     "omega_engine_ref_rad_s", "omega_clutch_ref_rad_s", "mpc_step_time_s",
 )
 
-@dataclass
+@dataclass(frozen=True)
 class SimResult:
-    """One closed-loop run: the series (one sample per control period) and the energy balance.
+    """One closed-loop run.
 
     Per-engagement metrics: :func:`clutch_analysis.metrics.engagement_metrics` of ``series``.
     """
 
-    series: dict
+    series: dict           # SERIES_KEYS -> numpy array, one sample per control period
     energy: list           # per engagement: Plant.energy() at the end of the cycle
+    temps: str             # what the controller saw: "estimate" (observer) or "truth"
 
 
-def simulate(scenario, plant_params, controller, thermal, engagements: int = 1) -> SimResult:
+def simulate(scenario, plant_params, controller, thermal, engagements: int = 1, *, temps: str = "truth",
+             observer: ThermalObserver | None = None) -> SimResult:
     """Run ``engagements`` load cycles of ``scenario`` closed loop.
 
-    ``thermal``: any model with the thermal shape (``dt_s``, ``reset()``, ``step(flux)``,
-    ``state()``); its ``dt_s`` must be a multiple of the control period.
+    ``thermal``: the truth thermal model (:class:`~clutch_core.interface.ThermalModel`); its
+    ``dt_s`` must be a multiple of the control period.  ``temps``: :data:`TEMPS_KINDS`;
+    ``"estimate"`` uses ``observer`` (default :func:`clutch_sim.factory.make_observer`).
     """
-    if engagements < 1:
-        raise ValueError("engagements must be >= 1")
-    sim = plant_params.sim
-    dt = sim.substep_s
-    n_sub = sim.substeps_per_period
-    tc = sim.control_period_s
-    n_th = int(round(thermal.dt_s / tc))
-    if n_th < 1 or abs(n_th * tc - thermal.dt_s) > 1e-9:
-        raise ValueError(f"thermal dt_s {thermal.dt_s} is not a multiple of the control period {tc}")
-    n_ctrl = int(round(scenario.cycle_s / tc))
-    two_a = plant_params.clutch.n_pairs * plant_params.clutch.area_m2
-
-    plant = Plant(plant_params)
-    plant.set_road_grade(scenario.road_grade_rad)
-    thermal.reset()
-    th = thermal.state()
-    temps = th.clutch_temps()
+    if temps not in TEMPS_KINDS:
+        raise ValueError(f"temps: {temps!r} not in {TEMPS_KINDS}")
+    if temps == "estimate" and observer is None:
+        observer = make_observer(plant_params)
+    loop = ClosedLoop(scenario, plant_params, thermal, engagements, controller=controller,
+                      observer=observer if temps == "estimate" else None,
+                      tcu_clock="stamp" if temps == "estimate" else "plant")
     cols = {k: [] for k in SERIES_KEYS}
     ap = {k: cols[k].append for k in SERIES_KEYS}
-    energies = []
-    t = 0.0
-    heat_th = 0.0
-    k_th = 0
-    for e in range(engagements):
-        plant.reset(t_s=t, gear=scenario.launch.gear)
-        controller.reset()
-        for _ in range(n_ctrl):
-            meas = plant.measure()
-            cmd = controller.step(meas, temps)
-            step_time = getattr(controller, "last_step_time_s", nan)
-            ref = getattr(controller, "last_reference", None) or (nan, nan)
-            pc = PlantCommand(cmd.actuator_pos_cmd_m, cmd.engine_torque_cmd_nm, cmd.gear_cmd)
-            q0 = plant.clutch_heat_j
-            for _ in range(n_sub):
-                out = plant.step(pc, temps, dt)
-            dq = plant.clutch_heat_j - q0
-            heat_th += dq
-            k_th += 1
-            if k_th == n_th:
-                th = thermal.step(heat_th / (two_a * thermal.dt_s))
-                temps = th.clutch_temps()
-                heat_th = 0.0
-                k_th = 0
-            p = dq / tc
-            ap["t_s"](out.t_s)
-            ap["engagement"](e)
-            ap["omega_engine_rad_s"](out.omega_engine_rad_s)
-            ap["omega_clutch_rad_s"](out.omega_clutch_rad_s)
-            ap["slip_rad_s"](out.slip_rad_s)
-            ap["actuator_pos_m"](out.actuator_pos_m)
-            ap["actuator_pos_cmd_m"](cmd.actuator_pos_cmd_m)
-            ap["engine_torque_nm"](out.engine_torque_nm)
-            ap["engine_torque_cmd_nm"](cmd.engine_torque_cmd_nm)
-            ap["clutch_torque_nm"](out.clutch_torque_nm)
-            ap["clutch_capacity_nm"](out.clutch_capacity_nm)
-            ap["clutch_torque_est_nm"](cmd.clutch_torque_est_nm)
-            ap["locked"](out.locked)
-            ap["vehicle_speed_m_s"](out.vehicle_speed_m_s)
-            ap["vehicle_accel_m_s2"](out.vehicle_accel_m_s2)
-            ap["heat_power_w"](p)
-            ap["heat_flux_w_m2"](p / two_a)
-            ap["gear"](out.gear)
-            ap["mode"](MODE_CODES.get(cmd.mode, -1))
-            ap["clutch_energy_j"](plant.clutch_heat_j)
-            ap["engine_work_j"](plant.engine_work_j)
-            ap["interface_inner_k"](th.interface_inner_k)
-            ap["interface_mean_k"](th.interface_mean_k)
-            ap["interface_outer_k"](th.interface_outer_k)
-            ap["cushion_inner_k"](th.cushion_inner_k)
-            ap["cushion_mean_k"](th.cushion_mean_k)
-            ap["cushion_outer_k"](th.cushion_outer_k)
-            ap["omega_engine_ref_rad_s"](ref[0])
-            ap["omega_clutch_ref_rad_s"](ref[1])
-            ap["mpc_step_time_s"](step_time)
-        t = plant.t_s
-        energies.append(plant.energy())
+    while not loop.done:
+        r = loop.step()
+        step_time = getattr(controller, "last_step_time_s", nan)
+        ref = getattr(controller, "last_reference", None) or (nan, nan)
+        cmd, smp = r.cmd, r.sample
+        out, th = smp.out, smp.thermal
+        ap["t_s"](out.t_s)
+        ap["engagement"](smp.engagement)
+        ap["omega_engine_rad_s"](out.omega_engine_rad_s)
+        ap["omega_clutch_rad_s"](out.omega_clutch_rad_s)
+        ap["slip_rad_s"](out.slip_rad_s)
+        ap["actuator_pos_m"](out.actuator_pos_m)
+        ap["actuator_pos_cmd_m"](cmd.actuator_pos_cmd_m)
+        ap["engine_torque_nm"](out.engine_torque_nm)
+        ap["engine_torque_cmd_nm"](cmd.engine_torque_cmd_nm)
+        ap["clutch_torque_nm"](out.clutch_torque_nm)
+        ap["clutch_capacity_nm"](out.clutch_capacity_nm)
+        ap["clutch_torque_est_nm"](cmd.clutch_torque_est_nm)
+        ap["locked"](out.locked)
+        ap["vehicle_speed_m_s"](out.vehicle_speed_m_s)
+        ap["vehicle_accel_m_s2"](out.vehicle_accel_m_s2)
+        ap["heat_power_w"](smp.heat_power_w)
+        ap["heat_flux_w_m2"](smp.heat_flux_w_m2)
+        ap["gear"](out.gear)
+        ap["mode"](MODE_CODES.get(cmd.mode, -1))
+        ap["clutch_energy_j"](smp.clutch_energy_j)
+        ap["engine_work_j"](smp.engine_work_j)
+        ap["interface_inner_k"](th.interface_inner_k)
+        ap["interface_mean_k"](th.interface_mean_k)
+        ap["interface_outer_k"](th.interface_outer_k)
+        ap["cushion_inner_k"](th.cushion_inner_k)
+        ap["cushion_mean_k"](th.cushion_mean_k)
+        ap["cushion_outer_k"](th.cushion_outer_k)
+        ap["omega_engine_ref_rad_s"](ref[0])
+        ap["omega_clutch_ref_rad_s"](ref[1])
+        ap["mpc_step_time_s"](step_time)
     series = {k: np.asarray(v, dtype=bool if k == "locked" else (int if k in ("engagement", "gear", "mode") else float))
               for k, v in cols.items()}
-    return SimResult(series=series, energy=energies)
+    return SimResult(series=series, energy=loop.energy, temps=temps)

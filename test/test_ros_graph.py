@@ -103,17 +103,17 @@ def test_graph_run_reproduces_the_inprocess_lockstep_bit_for_bit(series1, scenar
     s = series1.series
     assert len(recs) == s["t_s"].size
     ours = {
-        "omega_engine_rad_s": [r[3].out.omega_engine_rad_s for r in recs],
-        "clutch_torque_nm": [r[3].out.clutch_torque_nm for r in recs],
-        "heat_power_w": [r[3].heat_power_w for r in recs],
-        "actuator_pos_cmd_m": [r[2].actuator_pos_cmd_m for r in recs],
-        "engine_torque_cmd_nm": [r[2].engine_torque_cmd_nm for r in recs],
-        "clutch_torque_est_nm": [r[2].clutch_torque_est_nm for r in recs],
+        "omega_engine_rad_s": [r.sample.out.omega_engine_rad_s for r in recs],
+        "clutch_torque_nm": [r.sample.out.clutch_torque_nm for r in recs],
+        "heat_power_w": [r.sample.heat_power_w for r in recs],
+        "actuator_pos_cmd_m": [r.cmd.actuator_pos_cmd_m for r in recs],
+        "engine_torque_cmd_nm": [r.cmd.engine_torque_cmd_nm for r in recs],
+        "clutch_torque_est_nm": [r.cmd.clutch_torque_est_nm for r in recs],
     }
     for k, v in ours.items():
         assert np.array_equal(np.asarray(v), s[k]), k
-    np.testing.assert_allclose([r[3].thermal.interface_mean_k for r in recs], s["interface_mean_k"], atol=1e-9, rtol=0)
-    est_next = [r[4].interface_mean_k for r in recs[1:]]           # estimate k+1 = the one command k+1 used
+    np.testing.assert_allclose([r.sample.thermal.interface_mean_k for r in recs], s["interface_mean_k"], atol=1e-9, rtol=0)
+    est_next = [r.estimate.interface_mean_k for r in recs[1:]]           # estimate k+1 = the one command k+1 used
     np.testing.assert_allclose(est_next, s["est_interface_mean_k"][:-1], atol=1e-9, rtol=0)
 
 

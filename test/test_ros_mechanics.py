@@ -18,7 +18,7 @@ from clutch_plant.params import facing_radii
 from clutch_plant.scenario import load_scenario, scenario_plant_params
 from clutch_core.interface import ClutchTemps, TcuMeasurement, ThermalState
 from clutch_core import topics
-from clutch_sim import cores
+from clutch_sim import cores, loop
 from clutch_tcu.supervisor import TcuCore
 from clutch_tcu.tcu_params import load_tcu_params
 from clutch_ros.graph_params import NODE_GRAPH_PARAMS, TcuGraphParams
@@ -270,7 +270,7 @@ def test_inprocess_lockstep_reproduces_the_batch_simulator_with_a_perfect_observ
     sc = dataclasses.replace(sc, cycle_s=4.0)
     tc = pp.sim.control_period_s
     ref = simulate(sc, pp, BaselineController(sc, pp), LumpedThermalModel(pp, tc), 2)
-    plant = cores.PlantCore(sc, pp, LumpedThermalModel(pp, tc), 2)
+    plant = loop.ClosedLoop(sc, pp, LumpedThermalModel(pp, tc), 2)
     ctrl = BaselineController(sc, pp)
     tcu = TcuCore(ctrl, sc, pp, _graph("tcu_node"), 2)
     rows = []
@@ -278,7 +278,8 @@ def test_inprocess_lockstep_reproduces_the_batch_simulator_with_a_perfect_observ
         k = plant.k
         cmd = tcu.step(k, plant.measure(), plant.temps)     # truth temperatures, as simulate()
         from clutch_core.interface import PlantCommand
-        s = plant.step(PlantCommand(cmd.actuator_pos_cmd_m, cmd.engine_torque_cmd_nm, cmd.gear_cmd))
+        plant.advance(PlantCommand(cmd.actuator_pos_cmd_m, cmd.engine_torque_cmd_nm, cmd.gear_cmd))
+        s = plant.complete()
         rows.append((s.out.omega_engine_rad_s, s.out.clutch_torque_nm, s.heat_power_w, s.thermal.interface_mean_k,
                      s.engagement))
     got = np.array(rows)
@@ -294,8 +295,8 @@ def test_observer_bridges_lost_commands_with_the_last_torque_and_slip_held(launc
     from clutch_thermal import make_model
 
     _, pp = launch1
-    a = cores.ObserverCore(make_model("rom", facing_radii(pp)), pp)
-    b = cores.ObserverCore(make_model("rom", facing_radii(pp)), pp)
+    a = loop.ThermalObserver(make_model("rom", facing_radii(pp)), pp)
+    b = loop.ThermalObserver(make_model("rom", facing_radii(pp)), pp)
     seq = [(100.0 + 10 * k, 50.0 - k) for k in range(20)]
     for k, (t, w) in enumerate(seq):
         a.on_command(k, t, w)
@@ -305,7 +306,7 @@ def test_observer_bridges_lost_commands_with_the_last_torque_and_slip_held(launc
             continue
         b.on_command(k, t, w)
     held = [(seq[4] if 5 <= k <= 7 else seq[k]) for k in range(20)]
-    c = cores.ObserverCore(make_model("rom", facing_radii(pp)), pp)
+    c = loop.ThermalObserver(make_model("rom", facing_radii(pp)), pp)
     for k, (t, w) in enumerate(held):
         c.on_command(k, t, w)
     assert b.n_gap_steps == 3

@@ -7,6 +7,7 @@ scenario:
     description: "Launch from rest, slip ~3.45 s, 5 s engaged (paper manoeuvre 1)"   # [-] paper section 3
     plant_params_file: ""               # [-] default config/plant.yaml
     cycle_s: 8.45                       # [s] paper 5.1: 3.45 s slip + 5 s engaged
+    load_cycles: 5                      # [-] paper section 5: each manoeuvre is repeated 5 times (load cycles)
     road_grade_rad: 0.0                 # [rad] level road
     engine_ref:                         # brisk launch: engine raised to ~2800 rpm, held
       knot_t_s: [0.0, 0.8, 3.67]        # [s] rise in 0.8 s, then held

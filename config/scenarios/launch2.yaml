@@ -7,6 +7,7 @@ scenario:
     description: "Launch with a sudden engine speed rise in the first 0.5 s, slip ~2.70 s, 5 s engaged (paper manoeuvre 2)"   # [-] paper section 3
     plant_params_file: ""               # [-] default config/plant.yaml
     cycle_s: 7.70                       # [s] paper 5.2: 2.70 s slip + 5 s engaged
+    load_cycles: 5                      # [-] paper section 5: each manoeuvre is repeated 5 times (load cycles)
     road_grade_rad: 0.0                 # [rad] level road
     engine_ref:                         # sudden rise (0.5 s vs 0.8 s in launch1), higher early slip speed and peak power
       knot_t_s: [0.0, 0.5, 2.88]        # [s] paper 3.2: rise in the first half second, down to lock-up

@@ -9,6 +9,7 @@ scenario:
     description: "Launch then 1st-2nd up-shift (paper manoeuvre 3)"   # [-] paper section 3
     plant_params_file: ""               # [-] default config/plant.yaml
     cycle_s: 8.0                        # [s] launch + 1st-gear acceleration + shift + 2nd-gear cruise
+    load_cycles: 5                      # [-] paper section 5: each manoeuvre is repeated 5 times (load cycles)
     road_grade_rad: 0.0                 # [rad] level road
     engine_ref:                         # gentler launch: ~2300 rpm
       knot_t_s: [0.0, 0.6, 2.40]        # [s] rise in 0.6 s; lock-up at 2.4 s
