@@ -11,9 +11,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from clutch_core.config import param
-from clutch_tcu.controllers import CONTROLLERS
+from clutch_tcu.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 
-__all__ = ["PlantGraphParams", "TcuGraphParams", "ThermalGraphParams", "GRAPH_KEY", "NODE_GRAPH_PARAMS"]
+__all__ = ["PlantGraphParams", "TcuGraphParams", "ThermalGraphParams", "GRAPH_KEY", "NODE_GRAPH_PARAMS",
+           "CONTROLLER_DEFAULT_NAME"]
+
+#: ``graph.controller`` value that names :data:`clutch_tcu.controllers.DEFAULT_CONTROLLER`
+CONTROLLER_DEFAULT_NAME = "default"
 
 #: key of the ROS-layer block inside each node's ``ros__parameters``
 GRAPH_KEY = "graph"
@@ -51,7 +55,8 @@ class TcuGraphParams:
     realtime: bool = param("-", "true: wall-clock HIL mode; false: sim-time lockstep")
     cpu_index: int = param("-", "pin the node process to this CPU (index into the CPUs it may use, modulo "
                            "their number); -1: no pinning", -1, 1023)
-    controller: str = param("-", "controller (clutch_tcu.controllers): mmpc | baseline | mmpc_ambient")
+    controller: str = param("-", "controller (clutch_tcu.controllers): mmpc | baseline | mmpc_ambient | "
+                            "default (= clutch_tcu.controllers.DEFAULT_CONTROLLER)")
     qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
     lockstep_timeout_s: float = param("s", "wall time the TCU waits for the observer's estimate k in lockstep",
                                       0.0, 60.0, lo_open=True)
@@ -72,6 +77,10 @@ class TcuGraphParams:
     drop_seed: int = param("-", "seed of the command-drop fault injection", 0, 2**31 - 1)
     diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
 
+    def __post_init__(self) -> None:
+        # 'default': the project's one default controller (clutch_tcu.controllers.DEFAULT_CONTROLLER)
+        if self.controller == CONTROLLER_DEFAULT_NAME:
+            object.__setattr__(self, "controller", DEFAULT_CONTROLLER)
 
     def _validate(self) -> None:
         if self.controller not in CONTROLLERS:

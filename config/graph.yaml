@@ -24,7 +24,7 @@ tcu_node:
     graph:
       cpu_index: 1                  # [-] TCU and observer share the second CPU: the TCU's controller keeps its caches (10.2-10.4x vs 7.8-8.3x unpinned, docs/ros.md); -1: no pinning
       realtime: false               # [-] as plant_node
-      controller: mmpc              # [-] issue #5: the TCU runs the mMPC (issue #4); `clutch run --controller`
+      controller: default           # [-] issue #5: the TCU runs the mMPC (issue #4): 'default' = clutch_tcu.controllers.DEFAULT_CONTROLLER (mmpc), its one home; `clutch run --controller`
       qos_depth: 1000               # [messages] as plant_node
       lockstep_timeout_s: 1.0       # [s] wait this long for the observer before falling back; < plant_node's 2 s, so the plant still gets the command
       stale_measurement_periods: 3  # [periods] issue #5: stale data detected within 5 control periods (3 + one timer tick)

@@ -96,3 +96,13 @@ def test_a_thermal_step_of_several_periods_gets_the_energy_of_its_periods(launch
     assert len(fed) == q.size // 2
     np.testing.assert_allclose(fed, 0.5 * (q[0::2] + q[1::2])[:len(fed)], rtol=1e-12, atol=1e-9)
 
+
+def test_the_load_cycle_count_and_the_controller_have_one_default_each():
+    from clutch_core.config import config_dir
+    from clutch_plant.scenario import shipped_scenarios
+    from clutch_ros.graph_params import TcuGraphParams
+
+    for name in shipped_scenarios():
+        assert load_scenario(name).load_cycles == 5          # paper section 5
+    g = load_section(config_dir() / "graph.yaml", "tcu_node", TcuGraphParams, key="graph")
+    assert g.controller == DEFAULT_CONTROLLER
