@@ -17,8 +17,9 @@ from __future__ import annotations
 import time
 from typing import Callable
 
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerGuardCondition
+
+from clutch_ros.rclpy_private import take_message, wait_set
 
 __all__ = ["Poller"]
 
@@ -30,8 +31,7 @@ class Poller:
         self.node = node
         self.subs = list(subscriptions)
         self._guard = SignalHandlerGuardCondition(context=node.context) if sigint else None
-        self._ws = _rclpy.WaitSet(len(self.subs), 1 if self._guard else 0, 0, 0, 0, 0,
-                                  node.context.handle)
+        self._ws = wait_set(node.context, len(self.subs), 1 if self._guard else 0)
         self.interrupted = False
 
     def take_all(self) -> int:
@@ -41,11 +41,10 @@ class Poller:
     def _take(self, sub, handler) -> int:
         n = 0
         while True:
-            with sub.handle:
-                got = sub.handle.take_message(sub.msg_type, sub.raw)
-            if got is None:
+            msg = take_message(sub)
+            if msg is None:
                 return n
-            handler(got[0])
+            handler(msg)
             n += 1
 
     def spin_once(self, timeout_s: float) -> int:

@@ -23,6 +23,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import yaml
 
 from clutch_core.config import ConfigError, flat_schema, from_mapping, unflatten
+from clutch_ros.rclpy_private import parameter_override
 
 __all__ = ["Block", "params_files", "prevalidate", "declare_blocks", "type_of"]
 
@@ -177,8 +178,7 @@ def declare_blocks(node, blocks: Iterable[Block], source: str) -> list[Any]:
             try:
                 p = node.declare_parameter(name, None, desc)
             except InvalidParameterValueException:
-                override = getattr(node, "_parameter_overrides", {}).get(name)
-                v = override.value if override is not None else None
+                v = parameter_override(node, name)
                 raise ConfigError(f"{source}: {name}: {_plain(v)!r} out of range "
                                   f"({desc.additional_constraints})") from None
             if p.value is not None:

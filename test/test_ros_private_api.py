@@ -1,0 +1,86 @@
+"""The private rclpy APIs behind :mod:`clutch_ros.rclpy_private` behave as the project relies on.
+
+One test per fenced API: an rclpy upgrade that changes one of them fails here (in-process,
+no node processes, no other domain traffic: a private ``ROS_DOMAIN_ID``).
+"""
+
+import os
+
+import pytest
+
+from clutch_ros.launcher import allocate_domain
+from clutch_ros.rclpy_private import parameter_override, take_message, wait_set
+
+
+@pytest.fixture
+def context(monkeypatch):
+    import rclpy
+    from rclpy.context import Context
+
+    lease = allocate_domain()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(lease.domain_id))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.environ.get("HOME", "/tmp"), ".ros", "log"))
+    ctx = Context()
+    rclpy.init(context=ctx, args=["--ros-args", "-p", "graph.qos_depth:=0", "-p", "name:=plant"])
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        lease.release()
+
+
+def test_wait_set_reports_the_ready_subscription_and_take_message_takes_raw_bytes(context):
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    node = rclpy.create_node("private_api", context=context)
+    try:
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        sub = node.create_subscription(String, "private_api", lambda m: None, qos, raw=True)
+        pub = node.create_publisher(String, "private_api", qos)
+        gc = node.create_guard_condition(lambda: None)
+        ws = wait_set(context, 1, 1)
+        assert take_message(sub) is None                     # nothing waiting: None, no exception
+        ready: list = []
+        for _ in range(100):                                # discovery of the local pair, then the sample
+            pub.publish(String(data="x" * 7))
+            ws.clear_entities()
+            ws.add_subscription(sub.handle)
+            ws.add_guard_condition(gc.handle)
+            ws.wait(100_000_000)                            # timeout in ns
+            ready = ws.get_ready_entities("subscription")
+            if ready:
+                break
+        assert list(ready) == [sub.handle.pointer]          # ready entities = the handles' pointers
+        assert ws.get_ready_entities("guard_condition") == []
+        msg = take_message(sub)
+        assert isinstance(msg, bytes) and msg[4:8] == (8).to_bytes(4, "little")   # CDR: string length 7 + NUL
+        while take_message(sub) is not None:                # drain: then None again
+            pass
+        gc.trigger()
+        ws.clear_entities()
+        ws.add_subscription(sub.handle)
+        ws.add_guard_condition(gc.handle)
+        ws.wait(1_000_000_000)
+        assert ws.get_ready_entities("guard_condition") == [gc.handle.pointer]
+    finally:
+        node.destroy_node()
+
+
+def test_parameter_override_is_the_value_rcl_loaded_even_when_the_declaration_is_refused(context):
+    import rclpy
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterValueException
+
+    node = rclpy.create_node("private_api_params", context=context)
+    try:
+        d = ParameterDescriptor(dynamic_typing=True, integer_range=[IntegerRange(from_value=1, to_value=10, step=1)])
+        with pytest.raises(InvalidParameterValueException):
+            node.declare_parameter("graph.qos_depth", None, d)
+        assert parameter_override(node, "graph.qos_depth") == 0
+        assert parameter_override(node, "name") == "plant"
+        assert parameter_override(node, "no_such_parameter") is None
+    finally:
+        node.destroy_node()
