@@ -158,10 +158,9 @@ class _Stop(Exception):
 class GraphControl:
     """Handed to ``on_progress``: kill or restart a node mid-run (fault tests)."""
 
-    def __init__(self, procs, start, node=None):
+    def __init__(self, procs, start):
         self.procs = procs
         self._start = start
-        self.node = node
         self.events: list[tuple[float, str, str]] = []
         self.restart_expected: set[str] = set()
 
@@ -195,9 +194,6 @@ class GraphControl:
             return self.procs[name].log_path.read_text(errors="replace").count(text)
         except OSError:
             return 0
-
-    def subscriber_count(self, topic: str) -> int:
-        return self.node.count_subscribers(topic) if self.node is not None else 0
 
 
 def wrapper_executable(name: str) -> str:
@@ -294,7 +290,7 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
                                executable=wrapper_executable(name) if wrappers else None, cpus=mask0)
         for name, _ in NODES:
             procs[name] = start(name)
-        ctl = GraphControl(procs, start, node)
+        ctl = GraphControl(procs, start)
         last_ns = (n_steps) * int(round(tc * 1e9))
         final_topics = [T.TRUTH_DRIVELINE, T.TRUTH_CLUTCH_STATE, T.OBSERVER_ESTIMATE]
         plant_done_at = None

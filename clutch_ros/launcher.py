@@ -18,7 +18,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Mapping, Sequence
 from clutch_core.config import config_dir
@@ -167,14 +166,3 @@ class NodeProcess:
             return ""
         return lines[-1] if lines else ""
 
-
-def wait_any_exit(procs: Sequence[NodeProcess], timeout_s: float) -> NodeProcess | None:
-    """The first process found exited within ``timeout_s``, else None."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        for p in procs:
-            if p.poll() is not None:
-                return p
-        if time.monotonic() >= deadline:
-            return None
-        time.sleep(0.02)

@@ -141,7 +141,7 @@ def node_main(node_name: str, make_node: Callable[[], object], prevalidate_block
     try:
         node = make_node()
         batch_dds_threads()                 # the DDS timer thread does not preempt the node
-        cpu = pin_process(getattr(getattr(node, "graph", None), "cpu_index", -1))
+        cpu = pin_process(node.graph.cpu_index)
         if cpu is not None:
             node.get_logger().info(f"pinned to CPU {cpu} (graph.cpu_index)")
         prof_dir = os.environ.get("CLUTCH_NODE_PROFILE")   # profiling aid: cProfile of run()

@@ -21,7 +21,6 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys import Stores, get_typestore
 
-from clutch_core import topics as T
 from clutch_ros.msgs import recorder_qos
 
 __all__ = ["BagRecorder", "raw_stamp_ns", "STAMPED_TYPES"]
@@ -105,7 +104,3 @@ class BagRecorder:
             self._closed = True
             self.writer.close()
 
-
-def every_topic() -> dict[str, str]:
-    """All topics a graph run records (:data:`clutch_core.topics.TOPIC_TYPES`)."""
-    return dict(T.TOPIC_TYPES)

@@ -3,7 +3,6 @@ readers read the same messages; ``clutch analyze`` reads only the bag and refuse
 """
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -4,9 +4,7 @@ domain allocation and the bag recorder's stamps.
 """
 
 import dataclasses
-import math
 import os
-import struct
 import subprocess
 import sys
 

@@ -1,7 +1,6 @@
 """Full FE model and ROM: energy balance, ROM accuracy, paper trends, CLI (issue #3)."""
 
 import csv
-import sys
 
 import numpy as np
 import pytest
