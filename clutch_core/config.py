@@ -42,6 +42,7 @@ __all__ = [
     "ConfigError",
     "param",
     "load_section",
+    "read_yaml",
     "from_mapping",
     "flat_schema",
     "flatten",
@@ -87,7 +88,9 @@ def read_text(path: str | os.PathLike) -> str:
             from None
 
 
-def _read_yaml(path: Path) -> Any:
+def read_yaml(path: str | os.PathLike) -> Any:
+    """The YAML document of ``path``; a missing, unreadable or malformed file is a one-line
+    :class:`ConfigError` (the one place config files are parsed)."""
     text = read_text(path)
     try:
         return yaml.safe_load(text)
@@ -100,7 +103,7 @@ def _read_yaml(path: Path) -> Any:
 def load_section(path: str | os.PathLike, node_name: str, cls: type, *, key: str | None = None):
     """Load ``node_name: ros__parameters: [key:]`` of ``path`` into dataclass ``cls``."""
     path = Path(path)
-    doc = _read_yaml(path)
+    doc = read_yaml(path)
     where = f"{node_name}.ros__parameters"
     try:
         sec = doc[node_name]["ros__parameters"]

@@ -23,15 +23,16 @@ import time
 from pathlib import Path
 
 import rclpy
-import yaml
 from rclpy.signals import SignalHandlerOptions
 
 from clutch_core import topics as T
 from clutch_core.config import ConfigError, config_dir
 from clutch_plant.scenario import load_scenario, scenario_plant_params
+from clutch_ros.graph_params import GRAPH_KEY, PlantGraphParams
 from clutch_ros.launcher import NodeProcess, allocate_domain, node_env
 from clutch_ros.lockstep import Poller
 from clutch_ros.node_common import batch_dds_threads, pin_process, set_process_affinity
+from clutch_ros.params import Block, load_block
 from clutch_ros.recorder import BagRecorder
 
 __all__ = ["NODES", "EXPECTED_PUBLISHERS", "node_commands", "parse_extra", "run_graph", "GraphControl",
@@ -87,19 +88,14 @@ def node_commands(scenario_arg: str, scenario, engagements: int, *, realtime: bo
     return out
 
 
-def _recorder_cpu_index(extra: dict[str, list[str]] | None) -> int:
-    """``graph.cpu_index`` of plant_node (graph.yaml, or a ``--param`` override): the
-    recorder runs on the plant's CPU."""
-    for p in reversed((extra or {}).get("plant_node", [])):
-        if p.startswith("graph.cpu_index:="):
-            try:
-                return int(p.split(":=", 1)[1])
-            except ValueError:
-                return -1       # the plant refuses it with a one-line error
+def _recorder_cpu_index(plant_args: list[str]) -> int:
+    """``graph.cpu_index`` of plant_node, loaded from the plant's own ``--ros-args``
+    (``plant_args``: its parameter files and ``-p`` overrides, ``--param`` included) by the
+    loader the node uses: the recorder runs on the plant's CPU.  -1 (no pinning) when the
+    plant's graph parameters are bad: the plant then refuses them with its one-line error."""
     try:
-        doc = yaml.safe_load((config_dir() / "graph.yaml").read_text()) or {}
-        return int(doc["plant_node"]["ros__parameters"]["graph"].get("cpu_index", -1))
-    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return load_block(["--ros-args", *plant_args], "plant_node", Block(GRAPH_KEY, PlantGraphParams)).cpu_index
+    except ConfigError:
         return -1
 
 
@@ -282,7 +278,7 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
         batch_dds_threads(("dds.",))
         # the recorder shares the plant's CPU (graph.cpu_index of plant_node); undone at the end
         mask0 = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-        pin_process(_recorder_cpu_index(extra_params))
+        pin_process(_recorder_cpu_index(cmds["plant_node"]))
         modules = dict(NODES)
 
         def start(name):

@@ -22,10 +22,10 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
-from clutch_core.config import ConfigError, flat_schema, from_mapping, unflatten
+from clutch_core.config import ConfigError, flat_schema, flatten, from_mapping, read_yaml, unflatten
 from clutch_ros.rclpy_private import parameter_override
 
-__all__ = ["Block", "params_files", "prevalidate", "declare_blocks", "type_of"]
+__all__ = ["Block", "params_files", "param_overrides", "load_block", "prevalidate", "declare_blocks", "type_of"]
 
 _DBL_MAX = 1.7976931348623157e308
 
@@ -39,9 +39,9 @@ class Block(typing.NamedTuple):
     exclude: tuple[str, ...] = ()
 
 
-def params_files(argv: Sequence[str]) -> list[Path]:
-    """The ``--params-file`` arguments of a ``--ros-args`` command line, in order."""
-    out: list[Path] = []
+def _ros_options(argv: Sequence[str], names: tuple[str, ...]) -> list[tuple[str, str]]:
+    """``(option, value)`` of the options ``names`` inside ``--ros-args`` ... ``--``, in order."""
+    out: list[tuple[str, str]] = []
     in_ros = False
     i = 0
     while i < len(argv):
@@ -50,26 +50,59 @@ def params_files(argv: Sequence[str]) -> list[Path]:
             in_ros = True
         elif a == "--" and in_ros:
             in_ros = False
-        elif in_ros and a == "--params-file" and i + 1 < len(argv):
-            out.append(Path(argv[i + 1]))
+        elif in_ros and a in names and i + 1 < len(argv):
+            out.append((a, argv[i + 1]))
             i += 1
         i += 1
     return out
 
 
+def params_files(argv: Sequence[str]) -> list[Path]:
+    """The ``--params-file`` arguments of a ``--ros-args`` command line, in order."""
+    return [Path(v) for _, v in _ros_options(argv, ("--params-file",))]
+
+
+def param_overrides(argv: Sequence[str]) -> dict[str, Any]:
+    """The ``-p NAME:=VALUE`` arguments of a ``--ros-args`` command line (the last one of a
+    name wins), each value read as a YAML scalar or list, as rcl reads it."""
+    out: dict[str, Any] = {}
+    for _, item in _ros_options(argv, ("-p", "--param")):
+        name, sep, text = item.partition(":=")
+        if not sep:
+            raise ConfigError(f"-p {item}: expected NAME:=VALUE")
+        try:
+            out[name] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            out[name] = text
+    return out
+
+
+def load_block(argv: Sequence[str], node_name: str, block: Block):
+    """The dataclass of ``block`` as the node started with ``argv`` loads it: the node's
+    section of every ``--params-file`` in order, then the ``-p`` overrides (later values
+    win, as in rcl), validated by :func:`clutch_core.config.from_mapping` (one-line
+    :class:`ConfigError`).  For what the launcher needs of a node's parameters before the
+    node runs (``clutch run``'s recorder follows ``graph.cpu_index`` of ``plant_node``)."""
+    if block.key is None:
+        raise ValueError("load_block: a keyed block (e.g. Block('graph', ...)) is needed")
+    prefix = f"{block.key}."
+    files = params_files(argv)
+    source = " + ".join(str(f) for f in files) or "<ros parameters>"      # as the node names it
+    flat: dict[str, Any] = {}
+    for path in files:
+        sec = _section(path, node_name)
+        if sec is not None and block.key in sec:
+            flat.update(flatten(sec[block.key], prefix) if isinstance(sec[block.key], Mapping)
+                        else {block.key: sec[block.key]})
+    flat.update({k: v for k, v in param_overrides(argv).items() if k.startswith(prefix)})
+    if not flat:
+        raise ConfigError(f"{source}: {node_name}.ros__parameters.{block.key}: missing section")
+    nested = unflatten(flat)
+    return from_mapping(block.cls, nested.get(block.key), path=source, prefix=prefix)
+
+
 def _section(path: Path, node_name: str) -> Mapping | None:
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: file not found") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}: not valid YAML{where}") from None
+    doc = read_yaml(path)
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{path}: expected a mapping of node names")
     for name in (node_name, "/" + node_name, "/**"):

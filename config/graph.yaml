@@ -1,5 +1,5 @@
 # ROS-layer parameters of the node graph (issue #5): QoS, lockstep, fault handling.
-# Schema (units, ranges, meaning): clutch_tcu/ros/graph_params.py.  The physics is in
+# Schema (units, ranges, meaning): clutch_ros/graph_params.py.  The physics is in
 # plant.yaml / thermal.yaml / tcu.yaml; this file only says how the nodes talk.
 # `clutch run` passes it to every node with --params-file (after the node's own file) and
 # overrides graph.realtime, graph.controller and graph.wait_for_subscribers from its options.

@@ -208,7 +208,9 @@ def test_existing_bag_directory_is_refused_with_one_line_and_left_alone():
 
 def _bad_graph_yaml(tmp, node, field, value):
     import yaml
-    doc = yaml.safe_load(open(G.REPO / "config" / "graph.yaml"))
+
+    from clutch_core.config import read_yaml
+    doc = read_yaml(G.REPO / "config" / "graph.yaml")
     doc[node]["ros__parameters"]["graph"][field] = value
     p = tmp / "graph.yaml"
     p.write_text(yaml.safe_dump(doc))

@@ -188,7 +188,9 @@ def test_params_files_are_taken_from_the_ros_args_only():
 def test_prevalidate_rejects_a_bad_graph_file_with_one_line(tmp_path, field, value, where):
     import yaml
 
-    doc = yaml.safe_load(open(GRAPH_YAML))
+    from clutch_core.config import read_yaml
+
+    doc = read_yaml(GRAPH_YAML)
     doc["tcu_node"]["ros__parameters"]["graph"][field] = value
     bad = tmp_path / "graph.yaml"
     bad.write_text(yaml.safe_dump(doc))
@@ -244,6 +246,34 @@ def test_node_override_out_of_range_is_a_one_line_config_error():
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+
+def test_load_block_reads_the_params_files_then_the_p_overrides_like_the_node():
+    from clutch_ros.graph_params import PlantGraphParams
+    from clutch_ros.params import load_block
+
+    block = Block("graph", PlantGraphParams)
+    argv = ["--ros-args", "--params-file", GRAPH_YAML]
+    assert load_block(argv, "plant_node", block) == _graph("plant_node")
+    g = load_block(argv + ["-p", "graph.cpu_index:=1", "-p", "graph.realtime:=true", "-p", "scenario:=launch1",
+                           "-p", "graph.cpu_index:=-1"], "plant_node", block)
+    assert g == dataclasses.replace(_graph("plant_node"), cpu_index=-1, realtime=True)    # the last -p wins
+    with pytest.raises(ConfigError, match=r"graph.cpu_index: 2000 out of range"):
+        load_block(argv + ["-p", "graph.cpu_index:=2000"], "plant_node", block)
+
+
+def test_clutch_runs_recorder_follows_the_plants_cpu_index_with_the_param_override():
+    from clutch_ros.graph_run import _recorder_cpu_index, node_commands
+
+    sc = load_scenario("launch1")
+
+    def cpu(extra):
+        return _recorder_cpu_index(node_commands("launch1", sc, 1, realtime=False, controller=None,
+                                                 extra={"plant_node": extra})["plant_node"])
+    assert cpu([]) == _graph("plant_node").cpu_index
+    assert cpu(["graph.cpu_index:=1"]) == 1
+    assert cpu(["graph.cpu_index:=many"]) == -1         # refused by the plant itself: no pinning here
 
 
 # -- cores ---------------------------------------------------------------------------------
