@@ -36,6 +36,8 @@ from clutch_analysis.candidates import BatchReplay, candidate_names  # noqa: E40
 from clutch_analysis.diagnose import diagnose, load_settings  # noqa: E402
 from clutch_analysis.generator import draw_effect, generate, load_generator_settings  # noqa: E402
 
+import docs_figures  # noqa: E402  (bench/docs_figures.py)
+
 
 def replay_accuracy() -> int:
     """RMS replay error per channel on noise-free nominal generated data (default recipe)."""
@@ -65,7 +67,13 @@ def main(argv=None) -> int:
     ap.add_argument("--accuracy", action="store_true",
                     help="only measure the replay twin's own error on noise-free nominal data "
                          "(the replay_accuracy of config/diagnose.yaml)")
+    docs_figures.add_argument(ap)
     args = ap.parse_args(argv)
+    with docs_figures.recorded("bench_diagnose", args.write_docs):
+        return _bench(args)
+
+
+def _bench(args) -> int:
     if args.accuracy:
         return replay_accuracy()
     noises = [1.0] if args.quick else [float(x) for x in args.noise.split(",")]

@@ -10,6 +10,7 @@
 
     .venv/bin/python bench/bench_graph.py [--quick]     # --quick: x1 and 10 s real time
     .venv/bin/python bench/bench_graph.py --lockstep-only --repeats 3 --trace
+    .venv/bin/python bench/bench_graph.py --repeats 3 --trace --write-docs   # docs/figures/bench_graph.md
 
 ``--repeats N`` alternates N pairs (simulate, graph) and prints each pair's ratio and the
 median; ``--trace`` adds the per-step critical path of the last graph run (DDS hops,
@@ -33,6 +34,8 @@ from clutch_tcu.tcu_params import load_tcu_params
 from clutch_sim.factory import make_thermal
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import docs_figures  # noqa: E402  (bench/docs_figures.py)
 
 
 def _simulate(n: int):
@@ -132,7 +135,13 @@ def main(argv=None) -> int:
     ap.add_argument("--lockstep-only", action="store_true", help="only part 1 (sim-time graph vs simulate)")
     ap.add_argument("--repeats", type=int, default=1, help="part 1: alternate N (simulate, graph) pairs")
     ap.add_argument("--trace", action="store_true", help="part 1: per-step critical path of the last graph run")
+    docs_figures.add_argument(ap)
     args = ap.parse_args(argv)
+    with docs_figures.recorded("bench_graph", args.write_docs):
+        return _bench(args)
+
+
+def _bench(args) -> int:
     os.environ.setdefault("HOME", tempfile.gettempdir())
     os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.environ["HOME"], ".ros", "log"))
     from clutch_ros.graph_run import run_graph

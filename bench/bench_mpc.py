@@ -37,6 +37,7 @@ from clutch_sim.simulator import simulate
 from clutch_tcu import qp as qpmod
 from clutch_tcu.mmpc import MmpcController
 from clutch_analysis.metrics import engagement_metrics
+import docs_figures  # noqa: E402  (bench/docs_figures.py)
 
 
 def _pct(a, p):
@@ -166,7 +167,13 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="launch1")
     ap.add_argument("--engagements", type=int, default=5)
     ap.add_argument("--repeat", type=int, default=3, help="closed-loop repetitions (timing spread)")
+    docs_figures.add_argument(ap)
     args = ap.parse_args(argv)
+    with docs_figures.recorded("bench_mpc", args.write_docs):
+        return _bench(args)
+
+
+def _bench(args) -> int:
     sc = load_scenario(args.scenario)
     pp = scenario_plant_params(sc)
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")

@@ -9,11 +9,17 @@
    fixed-step integrator (``Plant.step_replay``, 5 ms) on the same inputs: wall times,
    their ratio and the difference of the final speeds.
 
-Run: ``.venv/bin/python bench/bench_plant.py``.  Prints figures; asserts nothing.
+3. The shipped manoeuvres (baseline controller, FE thermal model, x 5): slip time, energy,
+   peak power and flux of the first engagement, interface peak of the first and the last,
+   the interface rise per slip.
+
+Run: ``.venv/bin/python bench/bench_plant.py [--write-docs]``.  Prints figures (with
+``--write-docs`` also to ``docs/figures/bench_plant.md``); asserts nothing.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
@@ -31,8 +37,10 @@ from clutch_plant.scenario import load_scenario, scenario_plant_params  # noqa: 
 from clutch_sim.simulator import simulate  # noqa: E402
 from clutch_tcu.controllers import make_controller  # noqa: E402
 from clutch_core.interface import ClutchTemps  # noqa: E402
-from clutch_analysis.metrics import engagement_metrics
-from clutch_plant.params import facing_radii  # noqa: E402
+from clutch_analysis.metrics import engagement_metrics  # noqa: E402
+from clutch_sim.factory import make_thermal  # noqa: E402
+
+import docs_figures  # noqa: E402  (bench/docs_figures.py)
 
 
 def best_of(fn, n=3):
@@ -58,15 +66,30 @@ def bench_batch():
     print(f"  energy per engagement {engagement_metrics(res.series)[0]['energy_j'] / 1e3:.2f} kJ, "
           f"plant sub-steps {int(round(sim_s / pp.sim.substep_s))}, "
           f"{wall / (sim_s / pp.sim.substep_s) * 1e6:.1f} us per sub-step incl. controller")
-    try:
-        from clutch_thermal import make_model
-        th = make_model("full", facing_radii(pp), dt_s=pp.sim.control_period_s)
-        wall_fe, _ = best_of(lambda: run(th), n=1)
-        print(f"launch1 x5, baseline + FE thermal (clutch_thermal 'full'): {wall_fe:.3f} s "
-              f"-> real-time factor {sim_s / wall_fe:.0f}x")
-    except Exception as exc:  # the FE model is another helper's; report, do not fail
-        print(f"FE thermal model not benchmarked: {exc}")
+    wall_fe, _ = best_of(lambda: run(make_thermal("full", pp)[0]), n=1)
+    print(f"launch1 x5, baseline + FE thermal (clutch_thermal 'full'): {wall_fe:.3f} s "
+          f"-> real-time factor {sim_s / wall_fe:.0f}x")
     return sim_s / wall
+
+
+def shipped_scenarios(n: int = 5):
+    """Per-engagement figures of the shipped manoeuvres: baseline controller, FE thermal model."""
+    print(f"\nshipped scenarios, baseline controller, FE thermal model, x {n} (clutch simulate SCENARIO "
+          f"--controller baseline -n {n}):")
+    print("| scenario | slip [s] | energy [kJ] | peak power [kW] / flux per pair [W/m2] "
+          "| interface peak, cycle 1 -> last [K] | rise per slip [K] |")
+    print("|---|---|---|---|---|---|")
+    for name in ("launch1", "launch2", "launch_upshift"):
+        sc = load_scenario(name)
+        pp = scenario_plant_params(sc)
+        res = simulate(sc, pp, make_controller("baseline", sc, pp), make_thermal("full", pp)[0], n)
+        e = engagement_metrics(res.series)
+        first, last = e[0], e[-1]
+        rises = [m["interface_rise_k"] for m in e]
+        print(f"| {name} | {first['slip_time_s']:.2f} | {first['energy_j'] / 1e3:.1f} "
+              f"| {first['peak_power_w'] / 1e3:.1f} / {first['peak_heat_flux_w_m2']:.2g} "
+              f"| {first['interface_peak_k']:.1f} -> {last['interface_peak_k']:.1f} "
+              f"| {min(rises):.1f}-{max(rises):.1f} |")
 
 
 def slip_ode(pp, y_of_t, te, temps):
@@ -128,6 +151,17 @@ def bench_peer():
               f"{np.max(np.abs(xp - xi)):.3f} rad/s (plant {xp.round(2)}, scipy {xi.round(2)})")
 
 
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--engagements", type=int, default=5, help="load cycles of the shipped-scenario table")
+    docs_figures.add_argument(ap)
+    args = ap.parse_args(argv)
+    with docs_figures.recorded("bench_plant", args.write_docs):
+        bench_batch()
+        bench_peer()
+        shipped_scenarios(args.engagements)
+    return 0
+
+
 if __name__ == "__main__":
-    bench_batch()
-    bench_peer()
+    sys.exit(main())

@@ -30,6 +30,7 @@ from clutch_plant.params import facing_radii
 from clutch_thermal.params import load_thermal_params  # noqa: E402
 from clutch_thermal.rom import ReducedThermalModel  # noqa: E402
 from clutch_plant.params import load_plant_params  # noqa: E402
+import docs_figures  # noqa: E402  (bench/docs_figures.py)
 
 MANOEUVRES = ("launch1", "launch2", "launch_upshift")
 
@@ -94,7 +95,13 @@ def main(argv=None):
     ap.add_argument("--out", default="results/bench_thermal")
     ap.add_argument("--synthetic", action="store_true")
     ap.add_argument("--engagements", type=int, default=5)
+    docs_figures.add_argument(ap)
     a = ap.parse_args(argv)
+    with docs_figures.recorded("bench_thermal", a.write_docs):
+        return _bench(a)
+
+
+def _bench(a) -> int:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     p = load_thermal_params()

@@ -8,7 +8,7 @@ every topic; the plant then also waits for the recorder before its first step.  
 launch ends when the plant has run the manoeuvre.
 
 Without ROS 2 installed (the pip ``.venv``), ``clutch run`` does the same with its own
-process-group launcher and a rosbags writer (``clutch_tcu/ros/run_cli.py``).
+process-group launcher and a rosbags writer (``clutch_ros/graph_run.py``).
 """
 
 from launch import LaunchDescription

@@ -1,6 +1,6 @@
 """The mMPC's per-step shortcuts compute what the plain formulas compute, bit for bit.
 
-The controller step was made cheaper (docs/status/mpc-speed.md) without changing its
+The controller step was made cheaper (docs/mpc.md, "Timing and peers") without changing its
 results; the full old-vs-new closed-loop comparison is ``bench/bench_mpc_equivalence.py``
 (needs a copy of the old code).  These tests pin the invariants that comparison relies on,
 against the straightforward formulas the old code used (written out here):

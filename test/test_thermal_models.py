@@ -21,7 +21,7 @@ RADII = FacingRadii(0.0775, 0.115)   # plant values (config/plant.yaml)
 DT = 0.01
 
 # Development stand-ins of the plant's manoeuvres (per contact pair; shapes of sec. 3, energies
-# the plant helper targets: ~35 kJ per launch-1 engagement for both pairs).  Not the paper
+# the plant targets: ~35 kJ per launch-1 engagement for both pairs).  Not the paper
 # reproduction (that uses the plant's own flux, bench/bench_thermal.py).
 MANOEUVRES = {
     "launch1": dict(energy_per_pair_j=17.5e3, slip_s=3.45, rise_s=0.3, engaged_s=5.0),
