@@ -1,54 +1,26 @@
-"""Helpers of the ROS graph tests (test_ros_*.py, test_bag_*.py): graph runs shared per session.
+"""Helpers of the ROS graph tests (test_ros_*.py, test_bag_*.py).
 
-A graph run costs start-up (three Python processes, FE/ROM/mMPC set-up) plus stepping,
-so the runs several test modules read (e.g. the closed-loop bag) are made once per pytest
-session and cached here by their arguments.  Every run uses its own private
-ROS_DOMAIN_ID (``clutch_ros.launcher.allocate_domain``).
+The graph runs themselves are the session fixture ``graph_runs`` (``conftest.py``).
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-_CACHE: dict = {}
-_ROOT = Path(tempfile.mkdtemp(prefix="clutch_ros_tests_"))
 
 
 def env() -> dict:
+    """The environment of a node or ``clutch`` process: HOME and ROS_LOG_DIR set (rcl logs)."""
     e = dict(os.environ)
-    home = e.get("HOME") or str(_ROOT)
+    home = e.get("HOME") or tempfile.gettempdir()
     e.setdefault("HOME", home)
     e.setdefault("ROS_LOG_DIR", str(Path(home) / ".ros" / "log"))
     return e
-
-
-def tmpdir(name: str) -> Path:
-    d = _ROOT / name
-    if d.exists():
-        shutil.rmtree(d)
-    d.mkdir(parents=True)
-    return d
-
-
-def graph_run(key: str, scenario: str = "launch1", engagements: int = 1, **kw) -> tuple[dict, Path]:
-    """(result of run_graph, bag path) for ``key``; made once per session."""
-    if key in _CACHE:
-        return _CACHE[key]
-    from clutch_ros.graph_run import run_graph
-
-    d = tmpdir(key)
-    bag = d / "bag"
-    os.environ.setdefault("HOME", env()["HOME"])
-    os.environ.setdefault("ROS_LOG_DIR", env()["ROS_LOG_DIR"])
-    res = run_graph(scenario, engagements, bag, progress=False, log_dir=d / "logs", **kw)
-    _CACHE[key] = (res, bag)
-    return res, bag
 
 
 def clutch(*args, timeout=300, **popen_kw):

@@ -14,8 +14,8 @@ pytestmark = pytest.mark.ros
 
 
 @pytest.fixture(scope="module")
-def bag():
-    res, path = G.graph_run("closed_loop_a")        # shared with test_ros_graph.py
+def bag(graph_runs):
+    res, path = graph_runs("closed_loop_a")        # shared with test_ros_graph.py
     assert res["completed"], G.log_tail(res)
     return path
 
@@ -65,8 +65,8 @@ def test_mcap_and_rosbags_readers_see_the_same_messages(bag):
     assert ma.temperature == mb.temperature and ma.header.stamp.sec == mb.header.stamp.sec
 
 
-def test_clutch_analyze_reads_only_the_bag_and_writes_the_figures(bag):
-    out = G.tmpdir("analyze_plots")
+def test_clutch_analyze_reads_only_the_bag_and_writes_the_figures(bag, tmp_path):
+    out = tmp_path
     r = G.clutch("analyze", str(bag), "--plots", str(out), "--json", timeout=120)
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
@@ -88,8 +88,8 @@ def test_clutch_analyze_reads_only_the_bag_and_writes_the_figures(bag):
 
 
 @pytest.mark.parametrize("damage", ["truncated", "garbage", "missing"])
-def test_clutch_analyze_refuses_a_broken_bag_with_one_line(bag, damage):
-    d = G.tmpdir(f"broken_{damage}") / "bag"
+def test_clutch_analyze_refuses_a_broken_bag_with_one_line(bag, damage, tmp_path):
+    d = tmp_path / "bag"
     if damage != "missing":
         d.mkdir()
         (d / "metadata.yaml").write_text((bag / "metadata.yaml").read_text())

@@ -16,6 +16,9 @@ from clutch_analysis.generator import draw_effect, generate, load_generator_sett
 from clutch_analysis.measured import write_csv
 from clutch_cli.main import main
 
+# every test generates data and runs a whole diagnosis: 8-45 s each on a shared 2-core machine
+pytestmark = pytest.mark.slow
+
 
 def _write(tmp_path, effects, seed, name="data.csv", **kw):
     data, truth = generate(effects=effects, seed=seed, **kw)

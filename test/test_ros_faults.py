@@ -22,7 +22,7 @@ def _diag(data, node):
 
 
 @pytest.fixture(scope="module")
-def plant_killed():
+def plant_killed(graph_runs):
     from clutch_analysis.bag import read_bag
 
     state = {}
@@ -32,7 +32,7 @@ def plant_killed():
             state["killed"] = sim_s
             ctl.kill("plant_node")
 
-    res, bag = G.graph_run("plant_killed", realtime=True, on_progress=on_progress, grace_s=1.0)
+    res, bag = graph_runs("plant_killed", realtime=True, on_progress=on_progress, grace_s=1.0)
     assert "killed" in state, G.log_tail(res)
     return res, read_bag(bag), bag
 
@@ -85,7 +85,7 @@ def test_real_time_mode_counts_missed_control_deadlines_and_jitter(plant_killed)
 
 
 @pytest.fixture(scope="module")
-def observer_restarted():
+def observer_restarted(graph_runs):
     """Lockstep: the observer is killed at 1.5 s; at 2.5 s simulated time is frozen (plant
     SIGSTOPped) while a new observer process starts, then released once every DDS match the
     new observer needs is in place: it joins on the first command it receives.  (The TCU's
@@ -112,7 +112,7 @@ def observer_restarted():
             ctl.resume("plant_node")          # every match of the new observer is in place
             state["phase"] = "resumed"
 
-    res, bag = G.graph_run("observer_restarted", on_progress=on_progress,
+    res, bag = graph_runs("observer_restarted", on_progress=on_progress,
                            extra_params={"tcu_node": ["graph.lockstep_watchdog_s:=120"]})
     assert state["phase"] == "resumed" and res["completed"], (state, G.log_tail(res))
     return res, read_bag(bag)
@@ -149,7 +149,7 @@ def test_restarted_observer_rejoins_mid_manoeuvre(observer_restarted):
     assert np.all(np.isfinite(est[k_join:])) and np.isnan(est[k_join - 2])   # the gap, then estimates
 
 
-def test_ten_percent_of_commands_dropped_the_launch_completes_without_stalling():
+def test_ten_percent_of_commands_dropped_the_launch_completes_without_stalling(graph_runs):
     """Every command missing from the bag is accounted for: dropped by the (seeded) fault
     injection, or never computed because the plant had already moved on (superseded); every
     step the plant held the last command is one of those or a command that came late.  The
@@ -158,7 +158,7 @@ def test_ten_percent_of_commands_dropped_the_launch_completes_without_stalling()
     from clutch_analysis.bag import read_bag
     from clutch_analysis.metrics import engagement_metrics
 
-    res, bag = G.graph_run("drops", extra_params={
+    res, bag = graph_runs("drops", extra_params={
         "tcu_node": ["graph.drop_command_fraction:=0.1", "graph.lockstep_timeout_s:=0.02"],
         "plant_node": ["graph.lockstep_timeout_s:=0.1"]})   # TCU gives up on the observer first
     assert res["completed"], G.log_tail(res)

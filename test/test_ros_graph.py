@@ -27,8 +27,8 @@ pytestmark = pytest.mark.ros
 
 
 @pytest.fixture(scope="module")
-def run1():
-    res, bag = G.graph_run("closed_loop_a")
+def run1(graph_runs):
+    res, bag = graph_runs("closed_loop_a")
     assert res["completed"], G.log_tail(res)
     return res, bag
 
@@ -141,8 +141,8 @@ def test_graph_run_agrees_with_clutch_simulate_within_tolerances(series1, scenar
     assert abs(mg["slip_time_s"] - ms["slip_time_s"]) <= 2 * pp.sim.control_period_s + 1e-9
 
 
-def test_two_sim_time_runs_give_identical_message_data(run1):
-    res2, bag2 = G.graph_run("closed_loop_b")
+def test_two_sim_time_runs_give_identical_message_data(run1, graph_runs):
+    res2, bag2 = graph_runs("closed_loop_b")
     assert res2["completed"], G.log_tail(res2)
     a, b = G.raw_by_topic(run1[1]), G.raw_by_topic(bag2)
     assert set(a) == set(b)
@@ -164,11 +164,11 @@ def _start_clutch_run(bag, *extra):
 
 @pytest.mark.parametrize("sig, extra", [(signal.SIGINT, ()), (signal.SIGTERM, ("--ros2-run",))],
                          ids=["sigint", "sigterm-ros2-run-executables"])
-def test_signal_during_clutch_run_leaves_a_bag_with_every_message_up_to_the_stop(sig, extra):
+def test_signal_during_clutch_run_leaves_a_bag_with_every_message_up_to_the_stop(sig, extra, tmp_path):
     from clutch_analysis.bag import read_bag
     from clutch_core import topics as T
 
-    bag = G.tmpdir(f"signal_{int(sig)}") / "bag"
+    bag = tmp_path / "bag"
     p = _start_clutch_run(bag, *extra)
     lines = []
     deadline = time.monotonic() + 240
@@ -196,8 +196,8 @@ def test_signal_during_clutch_run_leaves_a_bag_with_every_message_up_to_the_stop
     assert n_meas - c[T.TRUTH_DRIVELINE] in (1, 2)
 
 
-def test_existing_bag_directory_is_refused_with_one_line_and_left_alone():
-    d = G.tmpdir("existing")
+def test_existing_bag_directory_is_refused_with_one_line_and_left_alone(tmp_path):
+    d = tmp_path
     (d / "bag").mkdir()
     (d / "bag" / "keep.txt").write_text("mine")
     r = G.clutch("run", "launch1", "--bag", str(d / "bag"), timeout=120)
@@ -218,8 +218,8 @@ def _bad_graph_yaml(tmp, node, field, value):
 
 
 @pytest.mark.parametrize("case", ["out_of_range", "wrong_type", "missing_file"])
-def test_bad_parameters_make_a_node_refuse_to_start_with_one_line(case):
-    d = G.tmpdir(f"badparams_{case}")
+def test_bad_parameters_make_a_node_refuse_to_start_with_one_line(case, tmp_path):
+    d = tmp_path
     if case == "out_of_range":
         f, field = _bad_graph_yaml(d, "plant_node", "qos_depth", 0), "graph.qos_depth"
     elif case == "wrong_type":
@@ -236,8 +236,8 @@ def test_bad_parameters_make_a_node_refuse_to_start_with_one_line(case):
     assert "Traceback" not in r.stderr
 
 
-def test_clutch_run_reports_a_node_refusing_its_parameters_with_one_line():
-    d = G.tmpdir("run_badparam")
+def test_clutch_run_reports_a_node_refusing_its_parameters_with_one_line(tmp_path):
+    d = tmp_path
     r = G.clutch("run", "launch1", "-n", "1", "--bag", str(d / "bag"), "--no-progress",
                  "--param", "tcu_node:graph.stale_measurement_periods:=9", timeout=180)
     assert r.returncode == 2, r.stderr
