@@ -36,6 +36,7 @@ from clutch_plant.scenario import load_scenario, scenario_plant_params
 from clutch_sim.simulator import simulate
 from clutch_tcu import qp as qpmod
 from clutch_tcu.mmpc import MmpcController
+from clutch_tcu.tcu_params import load_tcu_params
 from clutch_analysis.metrics import engagement_metrics
 import docs_figures  # noqa: E402  (bench/docs_figures.py)
 
@@ -48,22 +49,28 @@ class _AllEngagements(MmpcController):
     """MmpcController whose per-step times cover every engagement (``reset()``, called at
     the start of each load cycle, clears the controller's own lists)."""
 
+    def __init__(self, *args, **kw):
+        self.all_step_times_s, self.all_cpu_times_s, self.all_iters, self.all_fallbacks = [], [], [], 0
+        self._reset_once = False
+        super().__init__(*args, **kw)
+
     def collect(self):
         """Move this engagement's figures into the ``all_*`` lists."""
-        if hasattr(self, "step_cpu_times_s"):          # not before the first reset()
-            self.all_step_times_s = getattr(self, "all_step_times_s", []) + self.bank.step_times_s
-            self.all_cpu_times_s = getattr(self, "all_cpu_times_s", []) + self.step_cpu_times_s
-            self.all_iters = getattr(self, "all_iters", []) + self.bank.iters
-            self.all_fallbacks = getattr(self, "all_fallbacks", 0) + self.bank.n_fallback
+        if self._reset_once:                           # the controller's lists exist after reset()
+            self.all_step_times_s += self.bank.step_times_s
+            self.all_cpu_times_s += self.step_cpu_times_s
+            self.all_iters += self.bank.iters
+            self.all_fallbacks += self.bank.n_fallback
 
     def reset(self):
         self.collect()
         super().reset()
+        self._reset_once = True
 
 
 def closed_loop(sc, pp, n):
     """Closed loop of ``n`` engagements; ``ctrl.all_*`` hold the figures of all of them."""
-    ctrl = _AllEngagements(sc, pp)
+    ctrl = _AllEngagements(sc, pp, load_tcu_params())
     res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), n)
     ctrl.collect()
     return ctrl, res
