@@ -48,10 +48,10 @@ from clutch_plant.plant import road_load_force_n, road_load_slope_n_s_m
 from clutch_tcu.linearize import (NX, PHASE_LOCKED, PHASE_OPEN, PHASE_SLIP,
                                   DrivelineConstants, OperatingPoint, clutch_linearisation,
                                   continuous_model, discretise)
-from clutch_core.interface import ClutchTemps, TcuCommand, TcuMeasurement
+from clutch_core.interface import ClutchTemps, Mode, TcuCommand, TcuMeasurement
 from clutch_tcu.qp import LinearMpc, OsqpSettings
-from clutch_tcu.references import (clutch_speed_reference_values, engine_speed_reference_values,
-                                   slip_ramp, smoothstep_values)
+from clutch_tcu.references import engine_speed_reference_values, slip_ramp, smoothstep_values
+from clutch_tcu.scheduler import ModeScheduler
 from clutch_tcu.tcu_params import PhaseTuning, TcuParams
 
 __all__ = ["MEMBERS", "MEMBER_PHASE", "StageTargets", "BankResult", "MpcBank",
@@ -192,7 +192,8 @@ class MpcBank:
         self._curve_max = np.asarray(eng.curve_max_torque_nm)
         self._curve_min = np.asarray(eng.curve_drag_torque_nm)
         self.idle_lo = eng.idle_speed_rad_s + tcu_params.idle.margin_rad_s
-        x_scale = np.array([100.0, 100.0, act.stroke_m, max(self._curve_max.max(), 1.0)])
+        w_scale = tcu_params.model.speed_scale_rad_s
+        x_scale = np.array([w_scale, w_scale, act.stroke_m, max(self._curve_max.max(), 1.0)])
         u_scale = x_scale[2:].copy()
         self.x_scale, self.u_scale = x_scale, u_scale
         idle = tcu_params.idle
@@ -450,12 +451,13 @@ class MpcBank:
 class MmpcController:
     """The mMPC TCU of docs/architecture.md: ``reset()``, ``step(meas, temps) -> TcuCommand``.
 
-    Sequencing (the manoeuvre of the scenario, same modes as the baseline so that
-    metrics and figures treat both alike): ``launch`` (members ``closing`` then
-    ``lockup``) -> ``lockup`` (locked; bearing to the closed end in
-    ``engaged.close_time_s``) -> ``engaged`` -> [``shift_open`` -> ``shift_sync`` ->
-    ``shift_close`` (``closing``/``lockup``) -> ``lockup`` -> ``engaged``].  Time is the
-    time since the first step after :meth:`reset` (one load cycle).
+    Sequencing: the shared :class:`clutch_tcu.scheduler.ModeScheduler` (the baseline's
+    modes and transitions; lock after ``scheduler.locked_hold_steps`` steps below
+    ``scheduler.locked_slip_rad_s``): ``launch`` (members ``closing`` then ``lockup``) ->
+    ``lockup`` (locked; bearing to the closed end in ``engaged.close_time_s``) ->
+    ``engaged`` -> [``shift_open`` -> ``shift_sync`` -> ``shift_close``
+    (``closing``/``lockup``) -> ``lockup`` -> ``engaged``].  Time is the time since the
+    first step after :meth:`reset` (one load cycle).
 
     References over the horizon: :mod:`clutch_tcu.references` (engine knots, clutch
     smoothstep meeting the engine speed at ``launch.lock_s``; the re-engagement slip ramp
@@ -485,6 +487,8 @@ class MmpcController:
         self.clutch = self.bank.clutch
         self._k = np.arange(self.N + 1) * self.dt_s
         self._ramp_lead = (None, 0.0)       # (key, _ramp(accel_lead_s, accel)) cache
+        self.sched = ModeScheduler(scenario, plant_params.gear_ratio, self.tp.scheduler.locked_slip_rad_s,
+                                   self.tp.scheduler.locked_hold_steps)
         self.reset()
 
     # ------------------------------------------------------------------ public
@@ -499,6 +503,14 @@ class MmpcController:
         self.bank.temperature_model = name
 
     @property
+    def mode(self) -> Mode:
+        return self.sched.mode
+
+    @property
+    def gear(self) -> int:
+        return self.sched.gear
+
+    @property
     def step_times_s(self) -> list[float]:
         return self.bank.step_times_s
 
@@ -508,19 +520,8 @@ class MmpcController:
 
     def reset(self) -> None:
         self.bank.reset()
-        sc = self.scenario
-        self.t0 = None
-        self.mode = "launch"
-        self.gear = sc.launch.gear
-        self.t_mode = 0.0
-        self.lock_y = 0.0
-        self.hold_speed = 0.0
-        self.slip0 = 0.0
+        self.sched.reset()
         self.drive_torque = 0.0
-        self.pre_shift_wc = 0.0
-        self._sync0 = (0.0, 0.0)
-        self.shift_done = False
-        self._locked_count = 0
         self._we_prev = None
         self.last_step_time_s = 0.0
         self.last_result: BankResult | None = None
@@ -538,24 +539,12 @@ class MmpcController:
         te = float(min(max(te, tlo), thi))
         self.bank.u_prev = None         # the next MPC step starts from the measured state
         return TcuCommand(actuator_pos_cmd_m=0.0, engine_torque_cmd_nm=te,
-                          gear_cmd=int(meas.gear), clutch_torque_est_nm=0.0, mode="safe")
+                          gear_cmd=int(meas.gear), clutch_torque_est_nm=0.0, mode=Mode.SAFE)
 
     # ------------------------------------------------------------------ helpers
-    def _ratio(self, gear: int) -> float:
-        return self.pp.gear_ratio(gear)
-
     def _j_tot(self, gear: int) -> float:
         c = self.bank.constants(gear)
         return c.engine_inertia_kg_m2 + c.driveline_inertia_kg_m2
-
-    def _set_mode(self, mode: str, tau: float) -> None:
-        self.mode = mode
-        self.t_mode = tau
-
-    def _lock(self, tau: float, meas: TcuMeasurement) -> None:
-        self._set_mode("lockup", tau)
-        self.lock_y = meas.actuator_pos_m
-        self.hold_speed = meas.omega_engine_rad_s
 
     def _ramp(self, t_s, accel: float) -> np.ndarray:
         """``accel * int_0^t h(s / T_b) ds``: the scenario's engaged-phase speed ramp with
@@ -587,18 +576,18 @@ class MmpcController:
         return we + g, wc + g
 
     def _engaged_refs(self, tau: float):
-        sc = self.scenario
-        dt_lock = tau - self.t_mode if self.mode == "lockup" else tau - self._t_lock
-        top = max(self.hold_speed, sc.engaged.max_speed_rad_s)
-        if self.gear != sc.launch.gear:
-            return np.full(self.N + 1, self.hold_speed)     # after the up-shift: hold
+        sc, s = self.scenario, self.sched
+        dt_lock = tau - s.t_lock
+        top = max(s.hold_speed, sc.engaged.max_speed_rad_s)
+        if s.gear != sc.launch.gear:
+            return np.full(self.N + 1, s.hold_speed)     # after the up-shift: hold
         lead = self.tp.scheduler.accel_lead_s
         accel = sc.engaged.accel_rad_s2
         key = (lead, accel, self.tp.scheduler.accel_blend_s)
         if self._ramp_lead[0] != key:               # constant offset, once per scenario
             self._ramp_lead = (key, self._ramp(lead, accel))
         g = self._ramp(dt_lock + self._k + lead, accel) - self._ramp_lead[1]
-        return np.minimum(self.hold_speed + g, top)
+        return np.minimum(s.hold_speed + g, top)
 
     # ------------------------------------------------------------------ step
     def step(self, meas: TcuMeasurement, temps: ClutchTemps) -> TcuCommand:
@@ -613,11 +602,7 @@ class MmpcController:
             cmd = self.safe_command(meas)
             self.last_step_time_s = time.perf_counter() - t_start
             return cmd
-        if self.t0 is None:
-            self.t0 = meas.t_s
-            self._t_lock = 0.0
-        tau = meas.t_s - self.t0
-        sc, tp = self.scenario, self.tp
+        sc, tp, s = self.scenario, self.tp, self.sched
         we, wc = meas.omega_engine_rad_s, meas.omega_clutch_rad_s
         slip = we - wc
         x0 = np.array([we, wc, meas.actuator_pos_m, meas.engine_torque_nm])
@@ -625,61 +610,33 @@ class MmpcController:
         y_kiss = self.clutch.lever * self.clutch.kiss(cs)
         y_closed = y_kiss + self.clutch.lever * self.clutch.d_closed
         lock_slip = tp.scheduler.locked_slip_rad_s
-        if abs(slip) < lock_slip:
-            self._locked_count += 1
-        else:
-            self._locked_count = 0
-        locked = self._locked_count >= tp.scheduler.locked_hold_steps
-
-        # ---- mode transitions (scheduler) ----
-        if self.mode == "launch" and tau > sc.launch.clutch_ref_start_s and locked:
-            self._lock(tau, meas)
-        elif self.mode == "shift_close" and locked:
-            self._lock(tau, meas)
-        if self.mode == "lockup":
-            ct = sc.engaged.close_time_s
-            if ct <= 0.0 or tau - self.t_mode >= ct:
-                self._t_lock = self.t_mode
-                self.mode = "engaged"
-        if (self.mode == "engaged" and sc.upshift.enabled and not self.shift_done
-                and we >= sc.upshift.trigger_speed_rad_s):
-            self.pre_shift_wc = wc
-            self.drive_torque = road_load_nm(wc, self.gear, self.pp, sc.road_grade_rad)[0]
-            self._set_mode("shift_open", tau)
-        if self.mode == "shift_open" and meas.actuator_pos_m < y_kiss:
-            self.gear = sc.upshift.gear
-            self._set_mode("shift_sync", tau)
-            self._sync0 = (we, wc)
-        if self.mode == "shift_sync" and meas.gear == sc.upshift.gear and (
-                abs(slip) < sc.upshift.reengage_slip_rad_s
-                or tau - self.t_mode > sc.upshift.sync_timeout_s):
-            self.slip0 = slip
-            self.shift_done = True
-            self._wc_close = wc
-            self._set_mode("shift_close", tau)
+        tau = s.step(meas, y_kiss)
+        if s.entered(Mode.SHIFT_OPEN):
+            self.drive_torque = road_load_nm(wc, sc.launch.gear, self.pp, sc.road_grade_rad)[0]
+        mode = s.mode
 
         # ---- targets of the bank member ----
         N = self.N
-        if self.mode == "launch":
+        if mode == Mode.LAUNCH:
             we_ref, wc_ref = self._launch_refs(tau)
             member = "lockup" if (tau > sc.launch.clutch_ref_start_s
                                   and abs(slip) < tp.scheduler.lockup_slip_rad_s) else "closing"
-            tg = StageTargets(we_ref, wc_ref, self.gear)
-        elif self.mode in ("lockup", "engaged"):
+            tg = StageTargets(we_ref, wc_ref, s.gear)
+        elif mode in (Mode.LOCKUP, Mode.ENGAGED):
             ref = self._engaged_refs(tau)
-            if self.mode == "lockup":
+            if mode == Mode.LOCKUP:
                 ct = sc.engaged.close_time_s
-                frac = 1.0 if ct <= 0.0 else min(1.0, (tau - self.t_mode) / ct)
-                y_t = self.lock_y + (y_closed - self.lock_y) * frac
+                frac = 1.0 if ct <= 0.0 else min(1.0, (tau - s.t_lock) / ct)
+                y_t = s.lock_y + (y_closed - s.lock_y) * frac
             else:
                 y_t = y_closed
             dref = (ref[-1] - ref[0]) / (N * self.dt_s)
-            ff = (road_load_nm(wc, self.gear, self.pp, sc.road_grade_rad)[0]
-                  + self._j_tot(self.gear) * dref)
+            ff = (road_load_nm(wc, s.gear, self.pp, sc.road_grade_rad)[0]
+                  + self._j_tot(s.gear) * dref)
             member = "engaged"
-            tg = StageTargets(ref, ref, self.gear, position_target_m=y_t,
+            tg = StageTargets(ref, ref, s.gear, position_target_m=y_t,
                               engine_torque_target_nm=ff)
-        elif self.mode == "shift_open":
+        elif mode == Mode.SHIFT_OPEN:
             member = "opening"
             ref = np.full(N + 1, we)
             # hand the torque over first, then open (else the unloaded engine flares)
@@ -687,15 +644,13 @@ class MmpcController:
             y_t = 0.0 if handed_over else y_closed
             tg = StageTargets(ref, ref, sc.launch.gear, position_target_m=y_t,
                               engine_torque_target_nm=0.0)
-        elif self.mode == "shift_sync":
+        elif mode == Mode.SHIFT_SYNC:
             member = "sync"
-            target = self.pre_shift_wc * self._ratio(sc.upshift.gear) / self._ratio(sc.launch.gear)
-            if meas.gear == sc.upshift.gear:
-                target = wc
+            target = s.sync_speed_target(wc, meas.gear)
             # feasible references from the start of the synchronisation: the engine falls
             # at its closed-throttle (drag) rate, the disc moves at the synchroniser's rate
-            t_rel = tau - self.t_mode + self._k
-            we0, wc0 = self._sync0
+            t_rel = tau - s.t_mode + self._k
+            we0, wc0 = s.sync0
             drag, _ = self.bank.torque_limits(we0)
             rate_e = float(drag) / self.pp.engine.inertia_kg_m2
             we_ref = np.maximum(target, we0 + rate_e * t_rel) if we0 > target else np.full(N + 1, target)
@@ -710,19 +665,19 @@ class MmpcController:
             # consistent references: engine torque restored along h, the clutch torque
             # is what the slip ramp needs, the disc speed integrates it:
             #   T_c = (T_e,d - J_e ds_ref/dt + J_e T_L / J_d) / (1 + J_e / J_d)
-            t_rel = tau - self.t_mode + self._k
-            ramp = [slip_ramp(self.slip0, float(t), sc.upshift.reengage_s) for t in t_rel]
+            t_rel = tau - s.t_mode + self._k
+            ramp = [slip_ramp(s.slip0, float(t), sc.upshift.reengage_s) for t in t_rel]
             sr = np.array([r[0] for r in ramp])
             dsr = np.array([r[1] for r in ramp])
             h = np.minimum(1.0, t_rel / sc.upshift.reengage_s)
-            load, _ = road_load_nm(wc, self.gear, self.pp, sc.road_grade_rad)
-            c = self.bank.constants(self.gear)
+            load, _ = road_load_nm(wc, s.gear, self.pp, sc.road_grade_rad)
+            c = self.bank.constants(s.gear)
             je, jd = c.engine_inertia_kg_m2, c.driveline_inertia_kg_m2
             tc = (h * self.drive_torque - je * dsr + je * load / jd) / (1.0 + je / jd)
             wc_ref = wc + np.concatenate([[0.0], np.cumsum((tc[:-1] - load) / jd * self.dt_s)])
             we_ref = wc_ref + sr
             member = "lockup" if abs(slip) < tp.scheduler.lockup_slip_rad_s else "closing"
-            tg = StageTargets(we_ref, wc_ref, self.gear)
+            tg = StageTargets(we_ref, wc_ref, s.gear)
 
         res = self.bank.step(member, x0, tg, temps)
         self.last_result = res
@@ -739,7 +694,7 @@ class MmpcController:
         self.last_step_time_s = time.perf_counter() - t_start
         self.step_cpu_times_s.append(time.thread_time() - c_start)
         return TcuCommand(actuator_pos_cmd_m=float(res.u[0]), engine_torque_cmd_nm=float(res.u[1]),
-                          gear_cmd=int(self.gear), clutch_torque_est_nm=float(est), mode=self.mode)
+                          gear_cmd=int(s.gear), clutch_torque_est_nm=float(est), mode=mode)
 
 
 class MmpcAmbientController(MmpcController):

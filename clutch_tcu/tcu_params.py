@@ -16,7 +16,7 @@ from pathlib import Path
 from clutch_core.config import config_dir, load_section, param
 
 __all__ = ["OsqpParams", "PhaseTuning", "PhaseBank", "IdleSoftParams", "SchedulerParams",
-           "ModelParams", "TcuParams", "load_tcu_params", "default_tcu_path"]
+           "ModelParams", "BaselineParams", "TcuParams", "load_tcu_params", "default_tcu_path"]
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,8 @@ class SchedulerParams:
     engine_torque_rate_nm_s: float = param("N m/s", "engine torque request rate limit", 1.0, 1e6)
     accel_blend_s: float = param("s", "smooth onset of the engaged-phase speed ramp", 1e-3, 10.0)
     accel_lead_s: float = param("s", "the engaged-phase ramp starts this long before the reference lock-up", 0.0, 10.0)
-    sync_position_kiss_fraction: float = param("-", "bearing position during synchronisation / kiss-point position", 0.0, 1.0)
+    sync_position_kiss_fraction: float = param("-", "bearing position during synchronisation / kiss-point position "
+                                               "(both controllers)", 0.0, 1.0)
     safe_idle_time_s: float = param("s", "safe mode: engine speed pulled to idle with this time constant", 0.01, 10.0)
 
 
@@ -87,6 +88,20 @@ class ModelParams:
     conservative_facing_temp_k: float = param("K", "assumed facing temperature without an observer (low friction)", 250.0, 900.0)
     conservative_cushion_temp_k: float = param("K", "assumed cushion temperature without an observer", 250.0, 900.0)
     ambient_temp_k: float = param("K", "temperature of the 'ambient' (temperature-blind) model", 200.0, 400.0)
+    speed_scale_rad_s: float = param("rad/s", "typical engine / disc speed: the QP's speed variables are divided "
+                                     "by it", 1e-3, 1e4, lo_open=True)
+
+
+@dataclass(frozen=True)
+class BaselineParams:
+    """Limits of the baseline PI controller (its gains are the scenario's ``baseline``)."""
+
+    engine_integrator_limit_nm: float = param("N m", "anti-windup: |engine-speed PI integrator| <= this", 0.0, 1e4)
+    clutch_integrator_limit_nm: float = param("N m", "anti-windup: |clutch-speed PI integrator| <= this (launch)",
+                                              0.0, 1e4)
+    clutch_torque_max_factor: float = param("-", "clutch torque demand <= this x the engine's full-load maximum",
+                                            0.1, 10.0)
+    lock_hold_steps: int = param("-", "consecutive steps below the scenario's lock slip before the lock", 1, 1000)
 
 
 @dataclass(frozen=True)
@@ -97,6 +112,7 @@ class TcuParams:
     idle: IdleSoftParams
     scheduler: SchedulerParams
     model: ModelParams
+    baseline: BaselineParams
 
 
 def default_tcu_path() -> Path:

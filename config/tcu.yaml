@@ -87,7 +87,7 @@ tcu_node:
       engine_torque_rate_nm_s: 2000.0  # [N m/s] 20 N m per step; typical ECU torque-request rate limit (tuning)
       accel_blend_s: 0.6           # [s] smooth onset of the engaged speed ramp (lock-up jerk, docs/mpc.md)
       accel_lead_s: 0.5            # [s] ramp mostly built up at the reference lock-up: no acceleration dip (docs/mpc.md)
-      sync_position_kiss_fraction: 0.5   # [-] wait at half the kiss point while synchronising (as clutch_tcu/baseline.py)
+      sync_position_kiss_fraction: 0.5   # [-] wait at half the kiss point while synchronising (mMPC sync target and the baseline's position)
       safe_idle_time_s: 0.5        # [s] safe mode engine-speed pull to idle (gentle, no stall; tuning)
     model:
       position_step_m: 1.0e-6      # [m] finite-difference step of dT/dy (stroke ~ 1e-2 m)
@@ -97,3 +97,9 @@ tcu_node:
       conservative_facing_temp_k: 573.15   # [K] 300 degC: low-friction side of Figure 2 (no observer)
       conservative_cushion_temp_k: 473.15  # [K] 200 degC cushion side, softened spring (Figure 4 trend)
       ambient_temp_k: 298.0        # [K] bulk air temperature of section 4 (temperature-blind model)
+      speed_scale_rad_s: 100.0     # [rad/s] QP variable scaling: engine/disc speeds are O(100 rad/s) (idle 83.8, config/plant.yaml); same tolerance meaning for every variable (clutch_tcu/qp.py)
+    baseline:                      # the PI comparator (clutch_tcu/baseline.py); its gains are the scenario's `baseline`
+      engine_integrator_limit_nm: 200.0   # [N m] anti-windup of the engine-speed PI, ~ the engine's full-load torque scale (tuning)
+      clutch_integrator_limit_nm: 100.0   # [N m] anti-windup of the clutch-speed PI during the launch (tuning)
+      clutch_torque_max_factor: 1.2       # [-] clutch torque demand <= 1.2 x max engine torque: room for the inertia torque at lock-up (tuning)
+      lock_hold_steps: 1                  # [-] lock declared on the first step below the scenario's lock_slip_rad_s

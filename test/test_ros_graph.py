@@ -83,7 +83,7 @@ def test_closed_loop_through_the_graph_meets_the_mmpc_criteria(series1, scenario
     y = s["actuator_pos_cmd_m"]
     assert y.min() >= 0.0 and y.max() <= pp.actuator.stroke_m
     assert np.max(np.abs(np.diff(y))) <= pp.actuator.rate_max_m_s * pp.sim.control_period_s * (1 + 1e-9)
-    base = simulate(sc, pp, BaselineController(sc, pp), make_thermal("full", pp)[0], 1)
+    base = simulate(sc, pp, BaselineController(sc, pp, load_tcu_params()), make_thermal("full", pp)[0], 1)
     assert m["lockup_jerk_m_s3"] < engagement_metrics(base.series)[0]["lockup_jerk_m_s3"]
 
 
