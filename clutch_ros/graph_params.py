@@ -71,7 +71,14 @@ class TcuGraphParams:
     drop_command_fraction: float = param("-", "fault injection: fraction of command messages not sent", 0.0, 1.0)
     drop_seed: int = param("-", "seed of the command-drop fault injection", 0, 2**31 - 1)
     diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
-
+    estimate_keep_periods: int = param("periods", "observer estimates older than this many control periods "
+                                       "(behind the newest) are forgotten", 1, 100000)
+    timing_window_steps: int = param("steps", "controller step times over the last N steps on `timing` (p50, p99)",
+                                     1, 1000000)
+    lockstep_tick_max_s: float = param("s", "lockstep: wall-clock tick of the timeout / watchdog checks, at most "
+                                       "this", 1e-4, 10.0)
+    lockstep_ticks_per_timeout: int = param("-", "lockstep: at least this many ticks per lockstep_timeout_s",
+                                            1, 1000)
 
     def _validate(self) -> None:
         if self.controller not in CONTROLLERS:

@@ -38,6 +38,10 @@ tcu_node:
       drop_command_fraction: 0.0    # [-] fault injection off (the HIL test sets 0.1)
       drop_seed: 1                  # [-] reproducible drops
       diagnostics_every_steps: 10   # [steps] 10 Hz
+      estimate_keep_periods: 100    # [periods] 1 s of estimates kept: far beyond observer_stale_periods and the lockstep lag (one step)
+      timing_window_steps: 1000     # [steps] p50/p99 of the last 10 s of controller steps on `timing`
+      lockstep_tick_max_s: 0.05     # [s] timeout/watchdog checks at >= 20 Hz wall: a lost observer is detected within lockstep_timeout_s + 50 ms
+      lockstep_ticks_per_timeout: 5 # [-] and at least 5 checks per lockstep_timeout_s (a test shortens it to 0.02 s)
 thermal_node:
   ros__parameters:
     graph:
