@@ -50,10 +50,8 @@ Implementation:
 
 Per-step cost (the OSQP solve is ~0.1 ms, the Python around it must stay small): the
 vectors are written in place into preallocated arrays, and the solver is driven through
-the osqp 1.x extension object (``OSQP._solver``) when it is there: the Python wrapper's
-``update()`` clamps ``l``/``u`` to ``+-OSQP_INFTY`` (done here the same way) and keeps a
-derivative cache, its ``solve()`` copies every info field into a namespace; together
-~15 us per step that the MPC does not need.  Same calls into OSQP, same numbers.
+:class:`clutch_tcu.osqp_adapter.OsqpAdapter`, the one place that uses OSQP's private
+extension object (~15 us per step less than the public wrapper; same numbers).
 """
 
 from __future__ import annotations
@@ -64,6 +62,8 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 import scipy.sparse as sp
+
+from clutch_tcu.osqp_adapter import OsqpAdapter
 
 __all__ = ["OsqpSettings", "MpcSolution", "LinearMpc"]
 
@@ -250,18 +250,9 @@ class LinearMpc:
         self._views()
         self._shift_indices()
         self.set_model(A, B, e, _setup=True)
-        self._solver = osqp.OSQP()
-        self._solver.setup(self._P, self._q, self._Acsc, self._l, self._u,
-                           **settings.as_kwargs())
-        # the extension solver behind osqp.OSQP (osqp 1.x); None: use the public API
-        ext = getattr(self._solver, "_solver", None)
-        self._ext = ext if ext is not None and hasattr(ext, "update_data_vec") else None
-        self._osqp_inf = float(osqp.constant("OSQP_INFTY"))
-        self._l_osqp = np.empty(self.m)      # l, u clamped to +-OSQP_INFTY (as OSQP.update)
-        self._u_osqp = np.empty(self.m)
+        self.osqp = OsqpAdapter(self._P, self._q, self._Acsc, self._l, self._u, settings.as_kwargs())
         self._x_warm = np.empty(self.n)      # shifted warm start buffers
         self._y_warm = np.empty(self.m)
-        self.last_solution: MpcSolution | None = None
 
     # ------------------------------------------------------------------ model
     def set_model(self, A, B, e, _setup: bool = False) -> None:
@@ -278,10 +269,7 @@ class LinearMpc:
         self.A, self.B = A, B
         self._Acsc.data[self._ab_csc_k] = block            # = np.tile(block, N) at _ab_csc
         if not _setup:
-            if self._ext is not None:
-                self._ext.update_data_mat(P_x=None, P_i=None, A_x=self._Acsc.data, A_i=None)
-            else:
-                self._solver.update(Ax=self._Acsc.data)
+            self.osqp.update_constraint_matrix(self._Acsc.data)
 
     def set_affine(self, e) -> None:
         """Replace only the affine term ``e`` of the model (a vector: no refactorisation)."""
@@ -386,14 +374,8 @@ class LinearMpc:
         if soft_hi is None:
             soft_hi = _INF
         up = self._fill(x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi, soft_lo, soft_hi)
-        s = self._ext if self._ext is not None else self._solver
-        if self._ext is not None:
-            # what OSQP.update(q=, l=, u=) passes to the extension
-            np.maximum(self._l, -self._osqp_inf, out=self._l_osqp)
-            np.minimum(self._u, self._osqp_inf, out=self._u_osqp)
-            s.update_data_vec(q=self._q, l=self._l_osqp, u=self._u_osqp)
-        else:
-            s.update(q=self._q, l=self._l, u=self._u)
+        s = self.osqp
+        s.update_vectors(self._q, self._l, self._u)
         src = warm_from if warm_from is not None else self
         if src._z_last is not None and src.n == self.n and src.m == self.m:
             s.warm_start(np.take(src._z_last, self._zshift, out=self._x_warm),
@@ -403,13 +385,7 @@ class LinearMpc:
             z[:self.n_x] = np.tile(self._l[:self.nx], self.N + 1)
             z[self._iu:self._is] = np.tile(up, self.N)
             s.warm_start(z, np.zeros(self.m))
-        if self._ext is not None:
-            s.solve()
-            info = s.info
-            x, y = s.solution.x, s.solution.y          # copies
-        else:
-            res = s.solve(raise_error=False)
-            info, x, y = res.info, res.x, res.y
+        info, x, y = s.solve()
         ok = info.status_val == osqp.SolverStatus.OSQP_SOLVED
         x_finite = bool(np.isfinite(x).all())
         if x_finite and np.isfinite(y).all():
@@ -423,7 +399,6 @@ class LinearMpc:
         # meets them only to eps) onto [u_lo, u_hi] and [u_prev + du_lo, u_prev + du_hi]
         sol.u0 = self.project_first_input(sol.u0, up * self.du, u_lo, u_hi, du_lo, du_hi)
         sol.wall_time_s = time.perf_counter() - t0
-        self.last_solution = sol
         return sol
 
     def _first_row(self, a):

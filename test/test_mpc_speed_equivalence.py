@@ -5,7 +5,7 @@ results; the full old-vs-new closed-loop comparison is ``bench/bench_mpc_equival
 (needs a copy of the old code).  These tests pin the invariants that comparison relies on,
 against the straightforward formulas the old code used (written out here):
 
-* the direct osqp-extension calls of :class:`clutch_tcu.qp.LinearMpc` give the same
+* the direct osqp-extension calls of :class:`clutch_tcu.osqp_adapter.OsqpAdapter` give the same
   closed loop as the public ``osqp.OSQP`` API (all bank members: launch + up-shift);
 * in-place/broadcast writes equal the ``np.tile`` forms (affine term, ``A``/``B`` entries);
 * the smoothed reference rates equal ``np.convolve`` of the ``np.concatenate``-padded
@@ -35,7 +35,7 @@ def _closed_loop(sc, pp, public_api: bool):
     ctrl = MmpcController(sc, pp, load_tcu_params())
     if public_api:
         for m in ctrl.bank.members.values():
-            m._ext = None                     # LinearMpc falls back to osqp.OSQP's API
+            m.osqp.ext = None                 # the adapter falls back to osqp.OSQP's API
     res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), 1)
     return ctrl, res.series
 
@@ -43,7 +43,7 @@ def _closed_loop(sc, pp, public_api: bool):
 def test_direct_osqp_calls_equal_the_public_api_in_closed_loop(setup):
     sc, pp, _ = setup
     fast, a = _closed_loop(sc, pp, public_api=False)
-    assert all(m._ext is not None for m in fast.bank.members.values())   # osqp 1.x
+    assert all(m.osqp.fast for m in fast.bank.members.values())   # osqp 1.x
     _, b = _closed_loop(sc, pp, public_api=True)
     for k in ("actuator_pos_cmd_m", "engine_torque_cmd_nm", "omega_engine_rad_s",
               "omega_clutch_rad_s", "clutch_torque_est_nm", "mode"):
