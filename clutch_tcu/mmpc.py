@@ -151,10 +151,6 @@ class BankResult:
     ok: bool                      # QP solved (False: shifted previous plan applied)
     status: str
     iterations: int
-    step_time_s: float            # linearise + update + solve + overhead
-    solver_time_s: float          # OSQP run time
-    op: OperatingPoint | None = None
-    x_plan: np.ndarray | None = None
 
 
 class MpcBank:
@@ -245,7 +241,6 @@ class MpcBank:
         self.u_prev: np.ndarray | None = None
         self.member: str | None = None
         self._plan_u: np.ndarray | None = None
-        self._plan_x: np.ndarray | None = None
         self.n_fallback = 0
         self.step_times_s: list[float] = []
         self.iters: list[int] = []
@@ -427,12 +422,11 @@ class MpcBank:
         up_clipped = np.minimum(np.maximum(u_prev, u_lo[0]), u_hi[0])
         if sol.ok:
             u = sol.u0
-            self._plan_u, self._plan_x = sol.u_plan, sol.x_plan    # fresh arrays of this solve
+            self._plan_u = sol.u_plan              # a fresh array of this solve
         else:
             self.n_fallback += 1
             if self._plan_u is not None and len(self._plan_u) > 1:
                 self._plan_u = np.vstack([self._plan_u[1:], self._plan_u[-1:]])
-                self._plan_x = np.vstack([self._plan_x[1:], self._plan_x[-1:]])
                 cand = self._plan_u[0]
             else:
                 cand = up_clipped
@@ -442,9 +436,7 @@ class MpcBank:
         dt_step = time.perf_counter() - t0
         self.step_times_s.append(dt_step)
         self.iters.append(sol.iterations)
-        return BankResult(u=u, member=member, ok=sol.ok, status=sol.status,
-                          iterations=sol.iterations, step_time_s=dt_step,
-                          solver_time_s=sol.solve_time_s, op=op, x_plan=sol.x_plan)
+        return BankResult(u=u, member=member, ok=sol.ok, status=sol.status, iterations=sol.iterations)
 
 
 # ====================================================================== controller
