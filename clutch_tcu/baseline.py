@@ -30,11 +30,12 @@ from __future__ import annotations
 
 import math
 
-from clutch_core.interface import ClutchTemps, Mode, TcuCommand, TcuMeasurement
+from clutch_core.interface import ClutchTemps, TcuCommand, TcuMeasurement
 from clutch_plant.clutch_model import model_for
 from clutch_plant.plant import road_load_force_n
 from clutch_tcu.references import clutch_speed_reference, engine_speed_reference, slip_ramp
-from clutch_tcu.scheduler import ModeScheduler
+from clutch_tcu.scheduler import (ENGAGED, LAUNCH, LOCKUP, SHIFT_CLOSE, SHIFT_OPEN, SHIFT_SYNC,
+                                  ModeScheduler, Scheduled)
 from clutch_tcu.tcu_params import TcuParams
 
 __all__ = ["BaselineController"]
@@ -42,7 +43,7 @@ __all__ = ["BaselineController"]
 _NO_REFERENCE = (math.nan, math.nan)
 
 
-class BaselineController:
+class BaselineController(Scheduled):
     name = "baseline"
 
     def __init__(self, scenario, plant_params, tcu_params: TcuParams):
@@ -65,14 +66,6 @@ class BaselineController:
         self.sched = ModeScheduler(scenario, plant_params.gear_ratio, self.gains.lock_slip_rad_s,
                                    self.limits.lock_hold_steps)
         self.reset()
-
-    @property
-    def mode(self) -> Mode:
-        return self.sched.mode
-
-    @property
-    def gear(self) -> int:
-        return self.sched.gear
 
     def reset(self) -> None:
         self.last_reference = _NO_REFERENCE   # (omega_e_ref, omega_c_ref) of the last step
@@ -137,17 +130,18 @@ class BaselineController:
         est = self.cm.capacity(meas.actuator_pos_m, tcs, tcm, slip)
         tau = s.step(meas, y_kiss)
         # entry actions of this step's transitions
-        if s.entered(Mode.LOCKUP) or s.entered(Mode.SHIFT_SYNC):
-            self.ie = 0.0
-        if s.entered(Mode.SHIFT_CLOSE):
-            self.ic = 0.0
-        if s.entered(Mode.SHIFT_OPEN):
-            # road load at the clutch, referred through the new gear (same vehicle speed)
-            _, dref, jtot, ff = self._engaged_feedforward(tau, wc)
-            self.drive_torque = (ff - jtot * dref) * self._ratio(sc.launch.gear) / self._ratio(sc.upshift.gear)
+        if s.changed:
+            if s.entered(LOCKUP) or s.entered(SHIFT_SYNC):
+                self.ie = 0.0
+            if s.entered(SHIFT_CLOSE):
+                self.ic = 0.0
+            if s.entered(SHIFT_OPEN):
+                # road load at the clutch, referred through the new gear (same vehicle speed)
+                _, dref, jtot, ff = self._engaged_feedforward(tau, wc)
+                self.drive_torque = (ff - jtot * dref) * self._ratio(sc.launch.gear) / self._ratio(sc.upshift.gear)
         mode = s.mode
 
-        if mode == Mode.LAUNCH:
+        if mode == LAUNCH:
             wer, _ = engine_speed_reference(sc.engine_ref, tau)
             # feed-forward looks ahead by the engine torque lag (first-order, tau_e)
             _, dwer = engine_speed_reference(sc.engine_ref, tau + self.tau_e)
@@ -170,8 +164,8 @@ class BaselineController:
                   + self._engine_pi(wer - we, g.engine_kp_nm_s_rad, g.engine_ki_nm_rad))
             return self._cmd(y, te, est)
 
-        if mode in (Mode.LOCKUP, Mode.ENGAGED):
-            if Mode.LOCKUP in s.path:          # ramping (also on the step the ramp ends)
+        if mode in (LOCKUP, ENGAGED):
+            if LOCKUP in s.path:          # ramping (also on the step the ramp ends)
                 ct = sc.engaged.close_time_s
                 frac = 1.0 if ct <= 0.0 else min(1.0, (tau - s.t_lock) / ct)
                 y = s.lock_y + (y_closed - s.lock_y) * frac
@@ -182,16 +176,16 @@ class BaselineController:
             self.last_reference = (ref, ref)
             return self._cmd(y, te, est)
 
-        if mode == Mode.SHIFT_OPEN or (mode == Mode.SHIFT_SYNC and s.entered(Mode.SHIFT_SYNC)):
+        if mode == SHIFT_OPEN or (mode == SHIFT_SYNC and s.entered(SHIFT_SYNC)):
             return self._open(est)           # the synchronisation law starts on the next step
 
-        if mode == Mode.SHIFT_SYNC:
+        if mode == SHIFT_SYNC:
             target = s.sync_speed_target(wc, meas.gear)
             te = self._engine_pi(target - we, g.engine_kp_nm_s_rad, 0.0)
             self.last_reference = (target, math.nan)
             return self._cmd(self.sync_kiss_fraction * y_kiss, te, est)
 
-        if mode == Mode.SHIFT_CLOSE:
+        if mode == SHIFT_CLOSE:
             sr, dsr = slip_ramp(s.slip0, tau - s.t_mode, sc.upshift.reengage_s)
             h = min(1.0, (tau - s.t_mode) / sc.upshift.reengage_s)
             drive = h * self.drive_torque

@@ -51,7 +51,8 @@ from clutch_tcu.linearize import (NX, PHASE_LOCKED, PHASE_OPEN, PHASE_SLIP,
 from clutch_core.interface import ClutchTemps, Mode, TcuCommand, TcuMeasurement
 from clutch_tcu.qp import LinearMpc, OsqpSettings
 from clutch_tcu.references import engine_speed_reference_values, slip_ramp, smoothstep_values
-from clutch_tcu.scheduler import ModeScheduler
+from clutch_tcu.scheduler import (ENGAGED, LAUNCH, LOCKUP, SHIFT_CLOSE, SHIFT_OPEN, SHIFT_SYNC,
+                                  ModeScheduler, Scheduled)
 from clutch_tcu.tcu_params import PhaseTuning, TcuParams
 
 __all__ = ["MEMBERS", "MEMBER_PHASE", "StageTargets", "BankResult", "MpcBank",
@@ -440,7 +441,7 @@ class MpcBank:
 
 
 # ====================================================================== controller
-class MmpcController:
+class MmpcController(Scheduled):
     """The mMPC TCU of docs/architecture.md: ``reset()``, ``step(meas, temps) -> TcuCommand``.
 
     Sequencing: the shared :class:`clutch_tcu.scheduler.ModeScheduler` (the baseline's
@@ -493,14 +494,6 @@ class MmpcController:
         if name not in ("estimate", "ambient", "conservative"):
             raise ValueError(f"temperature_model: unknown {name!r}")
         self.bank.temperature_model = name
-
-    @property
-    def mode(self) -> Mode:
-        return self.sched.mode
-
-    @property
-    def gear(self) -> int:
-        return self.sched.gear
 
     @property
     def step_times_s(self) -> list[float]:
@@ -603,20 +596,20 @@ class MmpcController:
         y_closed = y_kiss + self.clutch.lever * self.clutch.d_closed
         lock_slip = tp.scheduler.locked_slip_rad_s
         tau = s.step(meas, y_kiss)
-        if s.entered(Mode.SHIFT_OPEN):
+        if s.entered(SHIFT_OPEN):
             self.drive_torque = road_load_nm(wc, sc.launch.gear, self.pp, sc.road_grade_rad)[0]
         mode = s.mode
 
         # ---- targets of the bank member ----
         N = self.N
-        if mode == Mode.LAUNCH:
+        if mode == LAUNCH:
             we_ref, wc_ref = self._launch_refs(tau)
             member = "lockup" if (tau > sc.launch.clutch_ref_start_s
                                   and abs(slip) < tp.scheduler.lockup_slip_rad_s) else "closing"
             tg = StageTargets(we_ref, wc_ref, s.gear)
-        elif mode in (Mode.LOCKUP, Mode.ENGAGED):
+        elif mode in (LOCKUP, ENGAGED):
             ref = self._engaged_refs(tau)
-            if mode == Mode.LOCKUP:
+            if mode == LOCKUP:
                 ct = sc.engaged.close_time_s
                 frac = 1.0 if ct <= 0.0 else min(1.0, (tau - s.t_lock) / ct)
                 y_t = s.lock_y + (y_closed - s.lock_y) * frac
@@ -628,7 +621,7 @@ class MmpcController:
             member = "engaged"
             tg = StageTargets(ref, ref, s.gear, position_target_m=y_t,
                               engine_torque_target_nm=ff)
-        elif mode == Mode.SHIFT_OPEN:
+        elif mode == SHIFT_OPEN:
             member = "opening"
             ref = np.full(N + 1, we)
             # hand the torque over first, then open (else the unloaded engine flares)
@@ -636,7 +629,7 @@ class MmpcController:
             y_t = 0.0 if handed_over else y_closed
             tg = StageTargets(ref, ref, sc.launch.gear, position_target_m=y_t,
                               engine_torque_target_nm=0.0)
-        elif mode == Mode.SHIFT_SYNC:
+        elif mode == SHIFT_SYNC:
             member = "sync"
             target = s.sync_speed_target(wc, meas.gear)
             # feasible references from the start of the synchronisation: the engine falls

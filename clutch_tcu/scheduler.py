@@ -29,7 +29,12 @@ from __future__ import annotations
 
 from clutch_core.interface import Mode, TcuMeasurement
 
-__all__ = ["ModeScheduler"]
+__all__ = ["ModeScheduler", "Scheduled", "LAUNCH", "LOCKUP", "ENGAGED", "SHIFT_OPEN", "SHIFT_SYNC", "SHIFT_CLOSE"]
+
+# the members as module constants: ``Mode.X`` is a ~0.2 us class-attribute lookup in
+# Python 3.11 (enum descriptor), ~20 of them per control step
+LAUNCH, LOCKUP, ENGAGED = Mode.LAUNCH, Mode.LOCKUP, Mode.ENGAGED
+SHIFT_OPEN, SHIFT_SYNC, SHIFT_CLOSE = Mode.SHIFT_OPEN, Mode.SHIFT_SYNC, Mode.SHIFT_CLOSE
 
 
 class ModeScheduler:
@@ -49,8 +54,9 @@ class ModeScheduler:
     def reset(self) -> None:
         """A new load cycle: launch in the scenario's launch gear."""
         self.t0: float | None = None
-        self.mode = Mode.LAUNCH
-        self.path: tuple[Mode, ...] = (Mode.LAUNCH,)  # modes this step went through, first = at its start
+        self.mode = LAUNCH
+        self.path: tuple[Mode, ...] = (LAUNCH,)  # modes this step went through, first = at its start
+        self.changed = False       # this step took a transition (len(path) > 1)
         self.gear = self.scenario.launch.gear          # the gear command
         self.t_mode = 0.0          # time the current mode was entered [s]
         self.t_lock = 0.0          # time of the last lock (lockup and engaged run from it) [s]
@@ -64,12 +70,13 @@ class ModeScheduler:
 
     def entered(self, mode: Mode) -> bool:
         """True if this step entered ``mode`` (a transition into it was taken)."""
-        return mode in self.path[1:]
+        return self.changed and mode in self.path[1:]
 
     def _to(self, mode: Mode, tau: float) -> None:
         self.mode = mode
         self.t_mode = tau
         self.path += (mode,)
+        self.changed = True
 
     def sync_speed_target(self, omega_clutch_rad_s: float, meas_gear: int) -> float:
         """Clutch speed the synchronisation aims at: the pre-shift speed in the new gear's
@@ -91,30 +98,46 @@ class ModeScheduler:
         we, wc = meas.omega_engine_rad_s, meas.omega_clutch_rad_s
         slip = we - wc
         self.path = (self.mode,)
+        self.changed = False
         self.locked_count = self.locked_count + 1 if abs(slip) < self.lock_slip_rad_s else 0
         locked = self.locked_count >= self.lock_hold_steps
-        if locked and (self.mode == Mode.SHIFT_CLOSE
-                       or (self.mode == Mode.LAUNCH and tau > sc.launch.clutch_ref_start_s)):
-            self._to(Mode.LOCKUP, tau)
+        if locked and (self.mode == SHIFT_CLOSE
+                       or (self.mode == LAUNCH and tau > sc.launch.clutch_ref_start_s)):
+            self._to(LOCKUP, tau)
             self.t_lock = tau
             self.lock_y = meas.actuator_pos_m
             self.hold_speed = we
-        if self.mode == Mode.LOCKUP:
+        if self.mode == LOCKUP:
             ct = sc.engaged.close_time_s
             if ct <= 0.0 or tau - self.t_lock >= ct:
-                self._to(Mode.ENGAGED, tau)
-        if (self.mode == Mode.ENGAGED and sc.upshift.enabled and not self.shift_done
+                self._to(ENGAGED, tau)
+        if (self.mode == ENGAGED and sc.upshift.enabled and not self.shift_done
                 and we >= sc.upshift.trigger_speed_rad_s):
             self.pre_shift_wc = wc
-            self._to(Mode.SHIFT_OPEN, tau)
-        if self.mode == Mode.SHIFT_OPEN and meas.actuator_pos_m < y_kiss_m:
+            self._to(SHIFT_OPEN, tau)
+        if self.mode == SHIFT_OPEN and meas.actuator_pos_m < y_kiss_m:
             self.gear = sc.upshift.gear
             self.sync0 = (we, wc)
-            self._to(Mode.SHIFT_SYNC, tau)
-        if self.mode == Mode.SHIFT_SYNC and meas.gear == sc.upshift.gear and (
+            self._to(SHIFT_SYNC, tau)
+        if self.mode == SHIFT_SYNC and meas.gear == sc.upshift.gear and (
                 abs(slip) < sc.upshift.reengage_slip_rad_s
                 or tau - self.t_mode > sc.upshift.sync_timeout_s):
             self.slip0 = slip
             self.shift_done = True
-            self._to(Mode.SHIFT_CLOSE, tau)
+            self._to(SHIFT_CLOSE, tau)
         return tau
+
+
+class Scheduled:
+    """Base of a controller driven by a :class:`ModeScheduler` (``self.sched``): its mode and
+    gear command are the scheduler's."""
+
+    sched: ModeScheduler
+
+    @property
+    def mode(self) -> Mode:
+        return self.sched.mode
+
+    @property
+    def gear(self) -> int:
+        return self.sched.gear
