@@ -84,7 +84,8 @@ def _worker(which: str, old_dir: str, scenario: str, engagements: int, out: str)
 
     ctrl.bank.step = step
     ctrl.reset = reset
-    res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), engagements)
+    res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), engagements,
+                   temps="truth")
     data = {k: np.asarray(res.series[k], float) for k in COMPARED}
     data["iterations"] = np.asarray(iters, float)
     data["ok"] = np.asarray(oks, float)
@@ -158,7 +159,8 @@ def _paired_again(engagements: int):
     sc = load_scenario("launch1")
     pp = scenario_plant_params(sc)
     twin = _Twin(old_mmpc.MmpcController(sc, pp, load_tcu_params()), mmpc.MmpcController(sc, pp, load_tcu_params()))
-    simulate(sc, pp, twin, LumpedThermalModel(pp, pp.sim.control_period_s), engagements)
+    simulate(sc, pp, twin, LumpedThermalModel(pp, pp.sim.control_period_s), engagements,
+                   temps="truth")
     twin.reset()
     return np.asarray(twin.cpu_old), np.asarray(twin.cpu_new), twin.max_diff
 

@@ -57,7 +57,7 @@ def bench_batch():
     pp = scenario_plant_params(sc)
 
     def run(thermal):
-        return simulate(sc, pp, make_controller("baseline", sc, pp), thermal, 5)
+        return simulate(sc, pp, make_controller("baseline", sc, pp), thermal, 5, temps="truth")
 
     wall, res = best_of(lambda: run(LumpedThermalModel(pp, pp.sim.control_period_s)))
     sim_s = float(res.series["t_s"][-1])
@@ -82,7 +82,7 @@ def shipped_scenarios(n: int = 5):
     for name in ("launch1", "launch2", "launch_upshift"):
         sc = load_scenario(name)
         pp = scenario_plant_params(sc)
-        res = simulate(sc, pp, make_controller("baseline", sc, pp), make_thermal("full", pp)[0], n)
+        res = simulate(sc, pp, make_controller("baseline", sc, pp), make_thermal("full", pp)[0], n, temps="truth")
         e = engagement_metrics(res.series)
         first, last = e[0], e[-1]
         rises = [m["interface_rise_k"] for m in e]

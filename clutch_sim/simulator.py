@@ -42,7 +42,8 @@ __all__ = ["SimResult", "simulate", "SERIES_KEYS", "TEMPS_KINDS", "DEFAULT_TEMPS
 #: what the controller sees: the thermal observer's estimate (as in the ROS graph) or the truth
 TEMPS_KINDS = ("estimate", "truth")
 
-#: ``clutch simulate``'s default: the controller sees what a real TCU has, the observer's estimate
+#: the default of :func:`simulate` and ``clutch simulate``: the controller sees what a real TCU has,
+#: the observer's estimate
 DEFAULT_TEMPS = "estimate"
 
 SERIES_KEYS = (
@@ -68,7 +69,7 @@ class SimResult:
     temps: str             # what the controller saw: "estimate" (observer) or "truth"
 
 
-def simulate(scenario, plant_params, controller, thermal, engagements: int = 1, *, temps: str = "truth",
+def simulate(scenario, plant_params, controller, thermal, engagements: int = 1, *, temps: str = DEFAULT_TEMPS,
              observer: ThermalObserver | None = None) -> SimResult:
     """Run ``engagements`` load cycles of ``scenario`` closed loop.
 

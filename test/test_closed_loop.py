@@ -55,12 +55,12 @@ def test_simulate_with_the_estimate_is_the_inprocess_lockstep_step_for_step(laun
         assert np.array_equal(np.asarray(v), s[k]), k
 
 
-def test_truth_mode_is_the_default_of_the_api_and_the_cli_default_is_the_estimate(launch1):
+def test_the_estimate_is_the_one_default_of_the_api_and_the_cli(launch1):
     sc, pp = launch1
     sc = dataclasses.replace(sc, cycle_s=2.0)
     tc = pp.sim.control_period_s
     res = simulate(sc, pp, BaselineController(sc, pp, load_tcu_params()), LumpedThermalModel(pp, tc), 2)
-    assert isinstance(res, SimResult) and res.temps == "truth" and len(res.energy) == 2
+    assert isinstance(res, SimResult) and res.temps == "estimate" and len(res.energy) == 2
     with pytest.raises(dataclasses.FrozenInstanceError):
         res.temps = "estimate"
     assert DEFAULT_TEMPS == "estimate"
@@ -91,7 +91,7 @@ def test_a_thermal_step_of_several_periods_gets_the_energy_of_its_periods(launch
             fed.append(q)
             return super().step(q)
 
-    res = simulate(sc, pp, BaselineController(sc, pp, load_tcu_params()), Spy(pp, 2 * tc), 1)
+    res = simulate(sc, pp, BaselineController(sc, pp, load_tcu_params()), Spy(pp, 2 * tc), 1, temps="truth")
     q = res.series["heat_flux_w_m2"]
     assert len(fed) == q.size // 2
     np.testing.assert_allclose(fed, 0.5 * (q[0::2] + q[1::2])[:len(fed)], rtol=1e-12, atol=1e-9)

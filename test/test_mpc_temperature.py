@@ -39,7 +39,8 @@ def five_launches():
     out = {}
     for model in ("estimate", "ambient"):
         ctrl = MmpcController(sc, pp, load_tcu_params(), temperature_model=model)
-        res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), 5)
+        # the model is given the true temperatures: what it does with them is under test
+        res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), 5, temps="truth")
         out[model] = res
     return sc, pp, out
 

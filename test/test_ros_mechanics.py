@@ -297,7 +297,7 @@ def test_inprocess_lockstep_reproduces_the_batch_simulator_with_a_perfect_observ
     sc, pp = launch1
     sc = dataclasses.replace(sc, cycle_s=4.0)
     tc = pp.sim.control_period_s
-    ref = simulate(sc, pp, BaselineController(sc, pp, load_tcu_params()), LumpedThermalModel(pp, tc), 2)
+    ref = simulate(sc, pp, BaselineController(sc, pp, load_tcu_params()), LumpedThermalModel(pp, tc), 2, temps="truth")
     plant = loop.ClosedLoop(sc, pp, LumpedThermalModel(pp, tc), 2)
     ctrl = BaselineController(sc, pp, load_tcu_params())
     tcu = TcuCore(ctrl, sc, pp, _graph("tcu_node"), 2)
