@@ -28,9 +28,9 @@ name                        physics                                            f
 The bounds (physically plausible ranges) and the parameter scales live in
 ``config/diagnose.yaml`` (``diagnose_node.ros__parameters.candidates``).
 
-:class:`BatchClutch` is eq. (1)-(3) of ``clutch_plant.clutch_model`` written for numpy
-arrays (one entry per parameter set of a batch); ``test_diagnose_replay.py`` checks it
-against the plant's scalar :class:`clutch_plant.clutch_model.ClutchModel`.
+The replay evaluates the plant's own formulas on arrays (one entry per parameter set of a
+batch): eq. (1)-(3) through :class:`clutch_plant.clutch_model.ClutchModelArray`, the
+sub-steps through :func:`clutch_plant.plant.slip_step` / :func:`clutch_plant.plant.locked_step`.
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from clutch_core.config import param
-from clutch_plant.plant import road_load_force_n, slip_step_geared
+from clutch_plant.clutch_model import ARRAY_OVERRIDES, ClutchModelArray
+from clutch_plant.plant import locked_step, road_load_force_n, slip_step
 from clutch_thermal.fe import assemble_contact_pair
 from clutch_thermal.params import charron_partition
 from clutch_thermal.rom import m_orthonormal_basis
@@ -48,7 +49,7 @@ from clutch_plant.params import facing_radii
 
 __all__ = [
     "Bound", "CandidateBounds", "ParamSpec", "Candidate", "CANDIDATES", "candidate_names",
-    "BatchClutch", "PARAM_PATHS",
+    "PARAM_PATHS", "clutch_arrays",
 ]
 
 
@@ -151,95 +152,6 @@ def replace_path(obj, dotted: str, value):
             value = int(round(value))
         return dataclasses.replace(obj, **{head: type(cur)(value) if isinstance(cur, float) else value})
     return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})
-
-
-class BatchClutch:
-    """Eq. (1)-(3) for arrays: every parameter may be a scalar or an array of shape (B,).
-
-    Same equations and clipping as :class:`clutch_plant.clutch_model.ClutchModel`
-    (see that module's docstring); temperatures in K, positions in m, speeds in rad/s.
-    """
-
-    def __init__(self, plant, overrides: dict[str, np.ndarray] | None = None):
-        ov = overrides or {}
-        fr, cl, cu = plant.friction, plant.clutch, plant.cushion
-
-        def g(name, default):
-            return np.asarray(ov[name], float) if name in ov else float(default)
-
-        self.alpha = fr.alpha
-        self.beta = g("beta", fr.beta)
-        self.p0 = fr.p0_pa
-        self.mu_delta = g("mu_delta", fr.mu_delta)
-        self.v_star = g("v_star_m_s", fr.v_star_m_s)
-        self.table_t = np.asarray(fr.f_table_temp_k, float)
-        self.table_f = np.asarray(fr.f_table_value, float)
-        self.fade_onset = fr.fade_onset_k
-        self.fade_per_k = g("fade_per_k", fr.fade_per_k)
-        self.mu_floor = fr.mu_floor
-        self.n = float(cl.n_pairs)
-        self.area = cl.area_m2
-        self.rm = cl.mean_radius_m
-        self.lever = cl.lever_ratio
-        self.kiss0 = cl.touch_point_m + g("touch_offset_m", cl.touch_offset_m)
-        self.kiss_drift = g("touch_drift_m_per_k", cl.touch_drift_m_per_k)
-        self.kiss_ref = cl.touch_ref_temp_k
-        self.d_closed = cu.closed_deflection_m
-        self.f_closed = cu.closed_force_n
-        self.c1, self.c2, self.c3 = cu.shape_c1, cu.shape_c2, cu.shape_c3
-        self.k_soft = g("softening_per_k", cu.softening_per_k)
-        self.soft_ref = cu.softening_ref_temp_k
-        self.soft_min = cu.softening_min
-
-    def f_theta(self, temp_k):
-        f = np.interp(temp_k, self.table_t, self.table_f)
-        return f - self.fade_per_k * np.maximum(temp_k - self.fade_onset, 0.0)
-
-    def force(self, y_m, cushion_temp_k):
-        kiss = self.kiss0 + self.kiss_drift * (cushion_temp_k - self.kiss_ref)
-        d = np.clip(y_m / self.lever - kiss, 0.0, self.d_closed)
-        u = d / self.d_closed
-        s = np.maximum(1.0 - self.k_soft * (cushion_temp_k - self.soft_ref), self.soft_min)
-        return self.f_closed * s * u * (self.c1 + u * (self.c2 + u * self.c3))
-
-    def mu_inf(self, force_n, facing_temp_k):
-        mu = self.alpha + self.beta * force_n / (self.area * self.p0) + self.f_theta(facing_temp_k)
-        return np.maximum(mu, self.mu_floor)
-
-    def prep(self, cushion_temp_k, facing_temp_k):
-        """Temperature-dependent terms, constant over a control period: (kiss, softening, mu base)."""
-        kiss = self.kiss0 + self.kiss_drift * (cushion_temp_k - self.kiss_ref)
-        soft = self.f_closed * np.maximum(1.0 - self.k_soft * (cushion_temp_k - self.soft_ref), self.soft_min)
-        base = self.alpha + self.f_theta(facing_temp_k)
-        return kiss, soft, base
-
-    def fast(self, y_m, prep, abs_slip_rad_s):
-        """:meth:`capacity_and_slope` with the period terms of :meth:`prep` precomputed."""
-        kiss, soft, base = prep
-        d = np.clip(y_m / self.lever - kiss, 0.0, self.d_closed)
-        u = d / self.d_closed
-        f = soft * u * (self.c1 + u * (self.c2 + u * self.c3))
-        th = np.tanh(self.rm / self.v_star * abs_slip_rad_s)
-        mu_s = base + self.beta / (self.area * self.p0) * f
-        mu = mu_s + self.mu_delta * (th - 1.0)
-        k = self.n * self.rm * f
-        cap = k * np.maximum(mu, self.mu_floor)
-        slope = np.where(mu <= self.mu_floor, 0.0, k * self.mu_delta * self.rm / self.v_star * (1.0 - th * th))
-        stat = k * np.maximum(mu_s, self.mu_floor)
-        return cap, slope, stat
-
-    def capacity_and_slope(self, y_m, cushion_temp_k, facing_temp_k, slip_rad_s):
-        """(kinetic capacity T_fc(|slip|) [N m], dT_fc/d|slip| [N m s/rad], static capacity [N m])."""
-        f = self.force(y_m, cushion_temp_k)
-        th = np.tanh(self.rm * np.abs(slip_rad_s) / self.v_star)
-        mu_s = self.alpha + self.beta * f / (self.area * self.p0) + self.f_theta(facing_temp_k)
-        mu = mu_s + self.mu_delta * (th - 1.0)
-        k = self.n * self.rm * f
-        floor = mu <= self.mu_floor
-        cap = k * np.where(floor, self.mu_floor, mu)
-        slope = np.where(floor, 0.0, k * self.mu_delta * (1.0 - th * th) * self.rm / self.v_star)
-        stat = k * np.maximum(mu_s, self.mu_floor)
-        return cap, slope, stat
 
 
 # =========================================================================== thermal
@@ -650,9 +562,7 @@ class BatchReplay:
         Theta = np.atleast_2d(np.asarray(Theta, float))
         B = Theta.shape[0]
         col = {name: Theta[:, i] for i, name in enumerate(self.names)}
-        cl = BatchClutch(self.plant, {k: col[k] for k in ("beta", "mu_delta", "v_star_m_s", "fade_per_k",
-                                                        "touch_offset_m", "touch_drift_m_per_k",
-                                                        "softening_per_k")})
+        cl = clutch_arrays(self.plant, col)
         tb = self.pt.batch(col["convection_w_m2k"], col["partition_scale"])
         tau = col["tob_lag_s"]
         a_lag = np.where(tau > 0.0, 1.0 - np.exp(-self.h / np.maximum(tau, 1e-12)), 1.0)
@@ -773,7 +683,8 @@ class BatchReplay:
                 we0, wc0, ww0, th0 = we, wc, ww, theta
                 any_locked = bool(locked.any())
                 if any_locked:
-                    tf_l, w_l, ww_l, th_l = _locked_step(te, tr, i, hs, je, j1, j2, k, c, we0, ww0, th0)
+                    tf_l, w_l, ww_l, xm_l = locked_step(te, tr, i, hs, je, j1, j2, k, c, we0, ww0, th0)
+                    th_l = th0 + hs * xm_l
                     ok_l = locked & (np.abs(tf_l) <= cap_s)
                     all_ok = bool(ok_l.all())
                     sgn = np.where(locked, np.where(tf_l > 0.0, 1.0, -1.0), np.where(s0 > 0.0, 1.0, -1.0))
@@ -783,8 +694,9 @@ class BatchReplay:
                 if all_ok:
                     we, wc, ww, theta, tf_n = w_l, w_l, ww_l, th_l, tf_l
                     continue
-                tf_s, we_s, wc_s, ww_s, th_s = _slip_step(te, tr, i, hs, je, j1, j2, k, c, we0, wc0, ww0, th0,
-                                                          cap, slope, sgn)
+                tf_s, we_s, wc_s, ww_s, xm_s = slip_step(te, tr, i, hs, je, j1, j2, k, c, we0, wc0, ww0, th0,
+                                                         sgn * cap, slope)
+                th_s = th0 + hs * xm_s
                 dheat = tf_s * hs * (0.5 * (we0 + we_s) - 0.5 * (wc0 + wc_s))
                 if any_locked:
                     we_n = np.where(ok_l, w_l, we_s)
@@ -803,13 +715,15 @@ class BatchReplay:
                     jt = je + j1
                     wm = (je * we0 + j1 * wc0) / jt
                     merge_heat = 0.5 * je * j1 / jt * s0 * s0
-                    tf_m, w_m2, ww_m, th_m = _locked_step(te, tr, i, hs, je, j1, j2, k, c, wm, ww0, th0)
+                    tf_m, w_m2, ww_m, xm_m = locked_step(te, tr, i, hs, je, j1, j2, k, c, wm, ww0, th0)
+                    th_m = th0 + hs * xm_m
                     ok_m = np.abs(tf_m) <= cap_s
                     # failed lock: slip from the merged speeds with the needed torque's sign
                     cap0, slope0, _ = cl.fast(y, prep, np.zeros(B))
                     sg2 = np.where(tf_m > 0.0, 1.0, -1.0)
-                    tf2, we2, wc2, ww2, th2 = _slip_step(te, tr, i, hs, je, j1, j2, k, c, wm, wm, ww0, th0,
-                                                         cap0, slope0, sg2)
+                    tf2, we2, wc2, ww2, xm2 = slip_step(te, tr, i, hs, je, j1, j2, k, c, wm, wm, ww0, th0,
+                                                        sg2 * cap0, slope0)
+                    th2 = th0 + hs * xm2
                     heat2 = tf2 * hs * (0.5 * (wm + we2) - 0.5 * (wm + wc2))
                     sel_l = crossed & ok_m
                     sel_s = crossed & ~ok_m
@@ -832,41 +746,16 @@ class BatchReplay:
             therm[:, :, jidx] = tb.outputs()
 
 
-def _locked_step(te, tr, i, dt, je, j1, j2, k, c, w0, ww0, theta):
-    """Plant._locked_step for arrays (geared, i > 0, or neutral without synchronizer)."""
-    h = 0.5 * dt
-    j = je + j1
-    if i > 0.0:
-        c1 = k * h + c
-        x0 = w0 / i - ww0
-        a22 = 1.0 + c1 * h * (1.0 / (i * i * j) + 1.0 / j2)
-        ts = (k * theta + c1 * (x0 + h * te / (i * j) + h * tr / j2)) / a22
-        w1 = w0 + dt / j * (te - ts / i)
-        ww1 = ww0 + dt / j2 * (ts - tr)
-        xm = 0.5 * (w1 + w0) / i - 0.5 * (ww1 + ww0)
-        theta1 = theta + dt * xm
-    else:
-        w1 = w0 + dt / j * te
-        ww1 = ww0 - dt / j2 * tr
-        theta1 = theta
-    return te - je * (w1 - w0) / dt, w1, ww1, theta1
-
-
-def _slip_step(te, tr, i, dt, je, j1, j2, k, c, we0, wc0, ww0, theta, cap, slope, sgn):
-    """Plant._slip_step for arrays: friction implicit through its slope."""
-    h = 0.5 * dt
-    t0 = sgn * cap
-    kf = slope
-    if i > 0.0:
-        tf, wc1, ww1, xm = slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf)
-        theta1 = theta + dt * xm
-    else:
-        tf = (t0 + kf * h * te / je) / (1.0 + kf * h * (1.0 / je + 1.0 / j1))
-        wc1 = wc0 + dt / j1 * tf
-        ww1 = ww0 - dt / j2 * tr
-        theta1 = theta
-    we1 = we0 + dt / je * (te - tf)
-    return tf, we1, wc1, ww1, theta1
+def clutch_arrays(plant, columns: dict[str, np.ndarray]) -> ClutchModelArray:
+    """Eq. (1)-(3) for a batch: the plant's array form with the clutch-model columns of ``columns``
+    (the rows of a parameter matrix keyed like :data:`PARAM_PATHS`) as per-row parameters."""
+    ov = {}
+    for short, v in columns.items():
+        model, path, _ = PARAM_PATHS[short]
+        section, _, field = path.rpartition(".")
+        if model == "plant" and ARRAY_OVERRIDES.get(field) == section:
+            ov[field] = v
+    return ClutchModelArray(plant, ov)
 
 
 def _facing_radii(plant):

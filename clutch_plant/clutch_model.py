@@ -32,9 +32,10 @@ Chain (paper section 2, symbols as in eq. (3))::
   lock-up only at a zero crossing of the slip (:mod:`clutch_plant.plant`) this keeps
   the lock/slip switching free of chattering.
 
-``batch_*`` functions are numpy versions for broadcastable arrays, where the diagnosis
-hooks (``BATCH_OVERRIDES``: fade, softening, kiss-point offset/drift, mu_delta, v*, beta,
-...) may also be arrays, so many parameter sets are evaluated in one call.
+Two forms of the same equations: :class:`ClutchModel` for floats (the plant's inner loop and
+the controllers) and :class:`ClutchModelArray` for numpy arrays, where the diagnosis hooks
+(:data:`ARRAY_OVERRIDES`: fade, softening, kiss-point offset/drift, mu_delta, v*, beta, ...)
+may also be arrays, so many parameter sets are evaluated in one call (the diagnosis replay).
 
 All functions take the plant parameters (:class:`clutch_plant.params.PlantParams`)
 as last argument and plain floats (SI: m, K, rad/s, Pa, N, N m).  They are written
@@ -47,14 +48,15 @@ from __future__ import annotations
 import bisect
 import math
 
+import numpy as np
+
 __all__ = [
     "ClutchModel", "model_for", "mean_radius_m", "facing_area_m2", "f_theta",
     "friction_coefficient", "static_friction_coefficient", "cushion_force_n",
     "cushion_deflection_m", "pressure_plate_position_m", "kiss_point_m",
     "clamp_force_n", "clutch_torque_capacity_nm", "static_torque_capacity_nm",
     "actuator_position_for_torque_m", "touch_point_actuator_m", "closed_actuator_m",
-    "BATCH_OVERRIDES", "batch_f_theta", "batch_friction_coefficient", "batch_clamp_force_n",
-    "batch_capacity_nm",
+    "ARRAY_OVERRIDES", "ClutchModelArray",
 ]
 
 
@@ -299,69 +301,133 @@ def closed_actuator_m(cushion_temp_k: float, params) -> float:
     return m.lever * (m.kiss(cushion_temp_k) + m.d_closed)
 
 
-# ---------------------------------------------------------------------- numpy batch forms
-#: parameters a batch call may override with arrays (diagnosis: many parameter sets at once)
-BATCH_OVERRIDES = {
-    "alpha": ("friction", "alpha"), "beta": ("friction", "beta"), "p0_pa": ("friction", "p0_pa"),
-    "mu_delta": ("friction", "mu_delta"), "v_star_m_s": ("friction", "v_star_m_s"),
-    "fade_onset_k": ("friction", "fade_onset_k"), "fade_per_k": ("friction", "fade_per_k"),
-    "mu_floor": ("friction", "mu_floor"),
-    "touch_offset_m": ("clutch", "touch_offset_m"), "touch_drift_m_per_k": ("clutch", "touch_drift_m_per_k"),
-    "softening_per_k": ("cushion", "softening_per_k"), "closed_force_n": ("cushion", "closed_force_n"),
+# ---------------------------------------------------------------------- array form
+#: parameters the array form may take as arrays, one entry per parameter set (the diagnosis
+#: fits many parameter sets at once): field name -> section of ``PlantParams``
+ARRAY_OVERRIDES = {
+    "alpha": "friction", "beta": "friction", "p0_pa": "friction", "mu_delta": "friction",
+    "v_star_m_s": "friction", "fade_onset_k": "friction", "fade_per_k": "friction", "mu_floor": "friction",
+    "touch_offset_m": "clutch", "touch_drift_m_per_k": "clutch",
+    "closed_force_n": "cushion", "softening_per_k": "cushion",
 }
 
 
-def _batch_params(params, overrides):
-    import numpy as np
-    unknown = sorted(set(overrides) - set(BATCH_OVERRIDES))
-    if unknown:
-        raise TypeError(f"cannot override {unknown[0]!r} in a batch call (allowed: {', '.join(sorted(BATCH_OVERRIDES))})")
-    out = {}
-    for name, (sec, field) in BATCH_OVERRIDES.items():
-        v = overrides.get(name)
-        out[name] = np.asarray(getattr(getattr(params, sec), field) if v is None else v, dtype=float)
-    return out
+class ClutchModelArray:
+    """Eq. (1)-(3) for numpy arrays: the array form of :class:`ClutchModel`.
 
+    ``overrides`` maps names of :data:`ARRAY_OVERRIDES` to arrays (one entry per parameter
+    set, shape (B,) or broadcastable); every other parameter is the float of ``params``.
+    States (positions [m], temperatures [K], slip [rad/s]) are arrays broadcastable against
+    the parameters.  Same equations, clipping and floating-point order as the scalar form
+    (``test_plant_clutch_model.py`` checks them against each other); ``prep`` / ``fast`` split
+    :meth:`capacity_slope_static` into the terms that are constant over a control period and
+    the per-sub-step rest (the diagnosis replay's inner loop).
+    """
 
-def batch_f_theta(facing_temp_k, params, **overrides):
-    """f(theta_cm) of eq. (1) for arrays (same table, optional array fade parameters)."""
-    import numpy as np
-    b = _batch_params(params, overrides)
-    fr = params.friction
-    t = np.asarray(facing_temp_k, dtype=float)
-    f = np.interp(t, fr.f_table_temp_k, fr.f_table_value)
-    return f - b["fade_per_k"] * np.maximum(0.0, t - b["fade_onset_k"])
+    def __init__(self, params, overrides: dict | None = None):
+        ov = dict(overrides or {})
+        unknown = sorted(set(ov) - set(ARRAY_OVERRIDES))
+        if unknown:
+            raise TypeError(f"cannot override {unknown[0]!r} in the array form "
+                            f"(allowed: {', '.join(sorted(ARRAY_OVERRIDES))})")
 
+        def g(name):
+            if name in ov:
+                return np.asarray(ov[name], float)
+            return float(getattr(getattr(params, ARRAY_OVERRIDES[name]), name))
 
-def batch_friction_coefficient(sliding_speed_m_s, pressure_pa, facing_temp_k, params, **overrides):
-    """eq. (1)-(2) for broadcastable arrays; ``overrides`` from :data:`BATCH_OVERRIDES`."""
-    import numpy as np
-    b = _batch_params(params, overrides)
-    v = np.abs(np.asarray(sliding_speed_m_s, dtype=float))
-    mu = (b["alpha"] + b["beta"] * np.asarray(pressure_pa, dtype=float) / b["p0_pa"]
-          + batch_f_theta(facing_temp_k, params, **overrides)
-          + b["mu_delta"] * (np.tanh(v / b["v_star_m_s"]) - 1.0))
-    return np.maximum(mu, b["mu_floor"])
+        fr, cl, cu = params.friction, params.clutch, params.cushion
+        self.params = params
+        self.alpha = g("alpha")
+        self.beta = g("beta")
+        self.p0 = g("p0_pa")
+        self.mu_delta = g("mu_delta")
+        self.v_star = g("v_star_m_s")
+        self.table_t = np.asarray(fr.f_table_temp_k, float)
+        self.table_f = np.asarray(fr.f_table_value, float)
+        self.fade_onset = g("fade_onset_k")
+        self.fade_per_k = g("fade_per_k")
+        self.mu_floor = g("mu_floor")
+        self.n = float(cl.n_pairs)
+        self.area = cl.area_m2
+        self.rm = cl.mean_radius_m
+        self.lever = cl.lever_ratio
+        self.kiss0 = cl.touch_point_m + g("touch_offset_m")
+        self.kiss_drift = g("touch_drift_m_per_k")
+        self.kiss_ref = cl.touch_ref_temp_k
+        self.d_closed = cu.closed_deflection_m
+        self.f_closed = g("closed_force_n")
+        self.c1, self.c2, self.c3 = cu.shape_c1, cu.shape_c2, cu.shape_c3
+        self.k_soft = g("softening_per_k")
+        self.soft_ref = cu.softening_ref_temp_k
+        self.soft_min = cu.softening_min
 
+    # --- eq. (1)-(2) ----------------------------------------------------------------
+    def f_theta(self, temp_k):
+        f = np.interp(temp_k, self.table_t, self.table_f)
+        return f - self.fade_per_k * np.maximum(temp_k - self.fade_onset, 0.0)
 
-def batch_clamp_force_n(y_m, cushion_temp_k, params, **overrides):
-    """F_fc(delta_f(x_pp(y, theta_cs), theta_cs), theta_cs) for arrays [N]."""
-    import numpy as np
-    b = _batch_params(params, overrides)
-    cl, cu = params.clutch, params.cushion
-    tcs = np.asarray(cushion_temp_k, dtype=float)
-    kiss = cl.touch_point_m + b["touch_offset_m"] + b["touch_drift_m_per_k"] * (tcs - cl.touch_ref_temp_k)
-    d = np.clip(np.asarray(y_m, dtype=float) / cl.lever_ratio - kiss, 0.0, cu.closed_deflection_m)
-    u = d / cu.closed_deflection_m
-    s = np.maximum(cu.softening_min, 1.0 - b["softening_per_k"] * (tcs - cu.softening_ref_temp_k))
-    return b["closed_force_n"] * s * u * (cu.shape_c1 + u * (cu.shape_c2 + u * cu.shape_c3))
+    def mu_inf(self, pressure_pa, temp_k):
+        return np.maximum(self.alpha + self.beta * pressure_pa / self.p0 + self.f_theta(temp_k), self.mu_floor)
 
+    def mu(self, sliding_speed_m_s, pressure_pa, temp_k):
+        v = np.abs(sliding_speed_m_s)
+        mu = (self.alpha + self.beta * pressure_pa / self.p0 + self.f_theta(temp_k)
+              + self.mu_delta * (np.tanh(v / self.v_star) - 1.0))
+        return np.maximum(mu, self.mu_floor)
 
-def batch_capacity_nm(y_m, cushion_temp_k, facing_temp_k, slip_rad_s, params, **overrides):
-    """eq. (3) T_fc for broadcastable arrays [N m] (0 where the clutch is open)."""
-    import numpy as np
-    rm, area, n = params.clutch.mean_radius_m, params.clutch.area_m2, params.clutch.n_pairs
-    f = batch_clamp_force_n(y_m, cushion_temp_k, params, **overrides)
-    mu = batch_friction_coefficient(rm * np.asarray(slip_rad_s, dtype=float), f / area, facing_temp_k,
-                                    params, **overrides)
-    return np.where(f > 0.0, n * mu * rm * f, 0.0)
+    # --- section 2.2: lever, kiss point, cushion ----------------------------------------
+    def kiss(self, cushion_temp_k):
+        return self.kiss0 + self.kiss_drift * (cushion_temp_k - self.kiss_ref)
+
+    def deflection(self, y_m, cushion_temp_k):
+        return np.clip(y_m / self.lever - self.kiss(cushion_temp_k), 0.0, self.d_closed)
+
+    def softening(self, cushion_temp_k):
+        return np.maximum(1.0 - self.k_soft * (cushion_temp_k - self.soft_ref), self.soft_min)
+
+    def cushion_force(self, deflection_m, cushion_temp_k):
+        u = np.clip(deflection_m / self.d_closed, 0.0, 1.0)
+        return self.f_closed * self.softening(cushion_temp_k) * u * (self.c1 + u * (self.c2 + u * self.c3))
+
+    def force(self, y_m, cushion_temp_k):
+        return self.cushion_force(self.deflection(y_m, cushion_temp_k), cushion_temp_k)
+
+    # --- eq. (3) ------------------------------------------------------------------
+    def capacity(self, y_m, cushion_temp_k, facing_temp_k, slip_rad_s):
+        f = self.force(y_m, cushion_temp_k)
+        return np.where(f > 0.0, self.n * self.mu(self.rm * slip_rad_s, f / self.area, facing_temp_k) * self.rm * f,
+                        0.0)
+
+    def static_capacity(self, y_m, cushion_temp_k, facing_temp_k):
+        f = self.force(y_m, cushion_temp_k)
+        return np.where(f > 0.0, self.n * self.mu_inf(f / self.area, facing_temp_k) * self.rm * f, 0.0)
+
+    def capacity_and_slope(self, y_m, cushion_temp_k, facing_temp_k, slip_rad_s):
+        """(T_cap, dT_cap/d|slip|), as :meth:`ClutchModel.capacity_and_slope`."""
+        cap, slope, _ = self.capacity_slope_static(y_m, cushion_temp_k, facing_temp_k, slip_rad_s)
+        return cap, slope
+
+    def capacity_slope_static(self, y_m, cushion_temp_k, facing_temp_k, slip_rad_s):
+        """(kinetic capacity T_fc(|slip|) [N m], dT_fc/d|slip| [N m s/rad], static capacity [N m])."""
+        return self.fast(y_m, self.prep(cushion_temp_k, facing_temp_k), np.abs(slip_rad_s))
+
+    def prep(self, cushion_temp_k, facing_temp_k):
+        """Temperature terms, constant over a control period: (kiss point, F_closed s(theta_cs), alpha + f)."""
+        return (self.kiss(cushion_temp_k), self.f_closed * self.softening(cushion_temp_k),
+                self.alpha + self.f_theta(facing_temp_k))
+
+    def fast(self, y_m, prep, abs_slip_rad_s):
+        """:meth:`capacity_slope_static` with the period terms of :meth:`prep` precomputed."""
+        kiss, soft, base = prep
+        d = np.clip(y_m / self.lever - kiss, 0.0, self.d_closed)
+        u = d / self.d_closed
+        f = soft * u * (self.c1 + u * (self.c2 + u * self.c3))
+        th = np.tanh(self.rm / self.v_star * abs_slip_rad_s)
+        mu_s = base + self.beta / (self.area * self.p0) * f
+        mu = mu_s + self.mu_delta * (th - 1.0)
+        k = self.n * self.rm * f
+        cap = k * np.maximum(mu, self.mu_floor)
+        slope = np.where(mu <= self.mu_floor, 0.0, k * self.mu_delta * self.rm / self.v_star * (1.0 - th * th))
+        stat = k * np.maximum(mu_s, self.mu_floor)
+        return cap, slope, stat

@@ -54,10 +54,10 @@ import math
 from clutch_plant.clutch_model import model_for
 from clutch_core.interface import ClutchTemps, PlantCommand, PlantOutput, TcuMeasurement
 
-__all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m"]
+__all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m", "slip_step", "locked_step", "slip_step_geared"]
+
 
 _OPEN_CAPACITY_NM = 1.0   # a gear can be pulled out only below this clutch capacity
-
 
 def road_load_force_n(v_m_s, vehicle, grade_rad: float = 0.0):
     """Road load on the vehicle [N]: rolling resistance, grade and aerodynamic drag.
@@ -101,7 +101,7 @@ def slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf):
     drive shaft stiffness ``k`` and damping ``c``, total ratio ``i``; the friction torque is
     implicit through its slope: T_fc = t0 + kf * (slip_mid - slip_0), the midpoint
     linearisation of eq. (3) in the slip speed.  Returns (T_fc, omega_c1, omega_w1,
-    shaft twist rate at the midpoint).  Shared by ``Plant`` and the diagnosis' batched replay.
+    shaft twist rate at the midpoint).  The geared part of :func:`slip_step`.
     """
     h = 0.5 * dt
     c1 = k * h + c
@@ -119,6 +119,55 @@ def slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf):
     ww1 = ww0 + dt / j2 * (ts - tr)
     xm = 0.5 * (wc1 + wc0) / i - 0.5 * (ww1 + ww0)
     return tf, wc1, ww1, xm
+
+
+def slip_step(te, tr, i, dt, je, j1, j2, k, c, we0, wc0, ww0, theta, t0, kf, tsy=0.0, it=0.0):
+    """One implicit-midpoint sub-step of the slipping clutch: engine and disc at two speeds.
+
+    The kernel of :class:`Plant` and of the diagnosis' batched replay: plain arithmetic, so
+    the states, inputs and clutch terms may be floats (the plant) or numpy arrays (one entry
+    per parameter set); the ratio ``i`` is a float.  Engine torque ``te``, road load ``tr``
+    (at the wheels), friction torque ``t0 + kf (slip_mid - slip_0)`` (``t0`` signed eq. (3)
+    capacity, ``kf`` its slope in |slip|, taken implicitly).  In gear (``i > 0``)
+    :func:`slip_step_geared`; in neutral (``i = 0``) the disc side is free but for the
+    synchronizer torque ``tsy`` towards the target ratio ``it`` (0 without synchronizer).
+    Returns (T_fc, omega_e1, omega_c1, omega_w1, shaft twist rate at the midpoint (0 in neutral)).
+    """
+    if i > 0.0:
+        tf, wc1, ww1, xm = slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf)
+    else:
+        h = 0.5 * dt
+        tf = (t0 + kf * h * (te / je - tsy / j1)) / (1.0 + kf * h * (1.0 / je + 1.0 / j1))
+        wc1 = wc0 + dt / j1 * (tf + tsy)
+        ww1 = ww0 - dt / j2 * (tr + tsy * it)
+        xm = 0.0
+    we1 = we0 + dt / je * (te - tf)
+    return tf, we1, wc1, ww1, xm
+
+
+def locked_step(te, tr, i, dt, je, j1, j2, k, c, w0, ww0, theta, tsy=0.0, it=0.0):
+    """One implicit-midpoint sub-step of the locked clutch: one speed omega = omega_e = omega_c.
+
+    Same conventions as :func:`slip_step` (floats or numpy arrays; shared by :class:`Plant`
+    and the diagnosis' batched replay).  Returns (T_fc, omega_1, omega_w1, shaft twist rate at
+    the midpoint (0 in neutral)); T_fc is the torque the clutch transmits, the reaction the
+    engine side needs (allowed while it is inside the static capacity).
+    """
+    h = 0.5 * dt
+    j = je + j1
+    if i > 0.0:
+        c1 = k * h + c
+        x0 = w0 / i - ww0
+        a22 = 1.0 + c1 * h * (1.0 / (i * i * j) + 1.0 / j2)
+        ts = (k * theta + c1 * (x0 + h * te / (i * j) + h * tr / j2)) / a22
+        w1 = w0 + dt / j * (te - ts / i)
+        ww1 = ww0 + dt / j2 * (ts - tr)
+        xm = 0.5 * (w1 + w0) / i - 0.5 * (ww1 + ww0)
+    else:
+        w1 = w0 + dt / j * (te + tsy)
+        ww1 = ww0 - dt / j2 * (tr + tsy * it)
+        xm = 0.0
+    return te - je * (w1 - w0) / dt, w1, ww1, xm
 
 
 def _interp(xs, ys, x):
@@ -368,65 +417,38 @@ class Plant:
     def _locked_step(self, te: float, tr: float, i: float, dt: float) -> float:
         """One speed omega = omega_e = omega_c; returns the transmitted clutch torque."""
         self._save()
-        h = 0.5 * dt
-        je, j2 = self.je, self.j2
-        j = je + self.j1
         w0, ww0 = self.we, self.ww
-        if i > 0.0:
-            k, c1 = self.k, self.k * h + self.c
-            x0 = w0 / i - ww0
-            a22 = 1.0 + c1 * h * (1.0 / (i * i * j) + 1.0 / j2)
-            ts = (k * self.theta + c1 * (x0 + h * te / (i * j) + h * tr / j2)) / a22
-            w1 = w0 + dt / j * (te - ts / i)
-            ww1 = ww0 + dt / j2 * (ts - tr)
-            xm = 0.5 * (w1 + w0) / i - 0.5 * (ww1 + ww0)
-            self.theta += dt * xm
-            self.damping_loss_j += self.c * xm * xm * dt
-        else:
-            tsy = self._sync_torque(w0, ww0) if self.syncing else 0.0
-            w1 = w0 + dt / j * (te + tsy)
-            ww1 = ww0 - dt / j2 * (tr + tsy * (self.ratios[self.target_gear] if self.syncing else 0.0))
-            if self.syncing:
-                it = self.ratios[self.target_gear]
-                self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - 0.5 * (w0 + w1))
-        wm = 0.5 * (w0 + w1)
-        self.engine_work_j += te * dt * wm
-        self.road_work_j += tr * dt * 0.5 * (ww0 + ww1)
-        self.we = self.wc = w1
-        self.ww = ww1
-        return te - je * (w1 - w0) / dt
+        tsy = self._sync_torque(w0, ww0) if self.syncing else 0.0
+        it = self.ratios[self.target_gear] if self.syncing else 0.0
+        tf, w1, ww1, xm = locked_step(te, tr, i, dt, self.je, self.j1, self.j2, self.k, self.c,
+                                      w0, ww0, self.theta, tsy, it)
+        self._account(te, tr, dt, xm, tsy, it, w0, w0, ww0, w1, w1, ww1)
+        return tf
 
     def _slip_step(self, te, tr, i, dt, tcs, tcm, sgn) -> float:
         """Two speeds; friction torque implicit through its slope. Returns T_fc."""
         self._save()
-        h = 0.5 * dt
-        je, j1, j2 = self.je, self.j1, self.j2
         we0, wc0, ww0 = self.we, self.wc, self.ww
-        s0 = we0 - wc0
-        cap, slope = self.clutch.capacity_and_slope(self.y, tcs, tcm, s0)
+        cap, slope = self.clutch.capacity_and_slope(self.y, tcs, tcm, we0 - wc0)
         self.cap = cap
-        t0 = sgn * cap
-        kf = slope
-        if i > 0.0:
-            tf, wc1, ww1, xm = slip_step_geared(te, tr, i, dt, je, j1, j2, self.k, self.c,
-                                                wc0, ww0, self.theta, t0, kf)
-            self.theta += dt * xm
-            self.damping_loss_j += self.c * xm * xm * dt
-        else:
-            tsy = self._sync_torque(wc0, ww0) if self.syncing else 0.0
-            tf = (t0 + kf * h * (te / je - tsy / j1)) / (1.0 + kf * h * (1.0 / je + 1.0 / j1))
-            wc1 = wc0 + dt / j1 * (tf + tsy)
-            it = self.ratios[self.target_gear] if self.syncing else 0.0
-            ww1 = ww0 - dt / j2 * (tr + tsy * it)
-            if self.syncing:
-                self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - 0.5 * (wc0 + wc1))
-        we1 = we0 + dt / je * (te - tf)
-        wem, wcm = 0.5 * (we0 + we1), 0.5 * (wc0 + wc1)
-        self.engine_work_j += te * dt * wem
-        self.clutch_heat_j += tf * dt * (wem - wcm)
+        tsy = self._sync_torque(wc0, ww0) if self.syncing else 0.0
+        it = self.ratios[self.target_gear] if self.syncing else 0.0
+        tf, we1, wc1, ww1, xm = slip_step(te, tr, i, dt, self.je, self.j1, self.j2, self.k, self.c,
+                                          we0, wc0, ww0, self.theta, sgn * cap, slope, tsy, it)
+        self.clutch_heat_j += tf * dt * (0.5 * (we0 + we1) - 0.5 * (wc0 + wc1))
+        self._account(te, tr, dt, xm, tsy, it, we0, wc0, ww0, we1, wc1, ww1)
+        return tf
+
+    def _account(self, te, tr, dt, xm, tsy, it, we0, wc0, ww0, we1, wc1, ww1) -> None:
+        """New state and energy accounts of one sub-step, with the midpoint speeds the step used
+        (shaft twist and damping, synchronizer heat, engine and road work; clutch heat: the caller)."""
+        self.theta += dt * xm
+        self.damping_loss_j += self.c * xm * xm * dt
+        if self.syncing:
+            self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - 0.5 * (wc0 + wc1))
+        self.engine_work_j += te * dt * (0.5 * (we0 + we1))
         self.road_work_j += tr * dt * 0.5 * (ww0 + ww1)
         self.we, self.wc, self.ww = we1, wc1, ww1
-        return tf
 
     def _sync_finish(self, ww0: float, wc0: float) -> None:
         it = self.ratios[self.target_gear]

@@ -1,6 +1,7 @@
 """The diagnosis's vectorised twins equal the project's models they are built from.
 
-* ``BatchClutch`` vs ``clutch_plant.clutch_model.ClutchModel`` (eq. 1-3) at random states;
+* the replay's clutch model is the plant's array form with the fitted columns as parameters
+  (the array form itself is checked against the scalar one in ``test_plant_kernels.py``);
 * ``ParametricThermal`` vs ``clutch_thermal.fe.FullThermalModel`` for a train of flux pulses,
   at nominal and at perturbed convection / partition (the fitted parameters);
 * ``BatchReplay`` vs ``Plant.step_replay`` + FE model (the generator) on noise-free data:
@@ -12,7 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from clutch_analysis.candidates import BatchClutch, BatchReplay, ParametricThermal
+from clutch_analysis.candidates import PARAM_PATHS, BatchReplay, ParametricThermal, clutch_arrays
 from clutch_analysis.diagnose import load_settings
 from clutch_plant.clutch_model import ClutchModel
 from clutch_plant.params import load_plant_params
@@ -26,33 +27,31 @@ def params():
     return load_plant_params(), load_thermal_params()
 
 
-def test_batch_clutch_equals_the_plant_clutch_model_with_every_hook_set(params):
+def test_the_replay_clutch_is_the_plant_model_of_each_row_of_the_parameter_matrix(params):
     plant, _ = params
-    rng = np.random.default_rng(0)
-    hooks = {"fade_per_k": 0.003, "touch_offset_m": 1e-4, "touch_drift_m_per_k": 2e-6,
-             "softening_per_k": 0.002, "beta": 0.2, "mu_delta": 0.15, "v_star_m_s": 1.1}
-    perturbed = dataclasses.replace(
-        plant,
-        friction=dataclasses.replace(plant.friction, fade_per_k=0.003, beta=0.2, mu_delta=0.15, v_star_m_s=1.1),
-        clutch=dataclasses.replace(plant.clutch, touch_offset_m=1e-4, touch_drift_m_per_k=2e-6),
-        cushion=dataclasses.replace(plant.cushion, softening_per_k=0.002))
-    for p, ov in ((plant, None), (perturbed, {k: np.full(200, v) for k, v in hooks.items()})):
-        ref = ClutchModel(p)
-        bc = BatchClutch(plant, ov)
-        y = rng.uniform(0.0, 0.0095, 200)
-        tcs = rng.uniform(290.0, 550.0, 200)
-        tcm = rng.uniform(290.0, 640.0, 200)
-        slip = rng.uniform(-50.0, 300.0, 200)
-        cap, slope, stat = bc.capacity_and_slope(y, tcs, tcm, slip)
-        cap2, slope2, stat2 = bc.fast(y, bc.prep(tcs, tcm), np.abs(slip))
-        for i in range(200):
-            c_ref, s_ref = ref.capacity_and_slope(y[i], tcs[i], tcm[i], slip[i])
-            st_ref = ref.static_capacity(y[i], tcs[i], tcm[i])
-            # same equations, same floating-point order up to re-association: 1e-9 relative
-            assert cap[i] == pytest.approx(c_ref, rel=1e-9, abs=1e-9)
-            assert slope[i] == pytest.approx(s_ref, rel=1e-9, abs=1e-9)
-            assert stat[i] == pytest.approx(st_ref, rel=1e-9, abs=1e-9)
-            assert cap2[i] == pytest.approx(c_ref, rel=1e-9, abs=1e-9)
+    rows = [{"fade_per_k": 0.0, "touch_offset_m": 0.0, "touch_drift_m_per_k": 0.0, "softening_per_k": 0.0,
+             "beta": plant.friction.beta, "mu_delta": plant.friction.mu_delta,
+             "v_star_m_s": plant.friction.v_star_m_s},
+            {"fade_per_k": 0.003, "touch_offset_m": 1e-4, "touch_drift_m_per_k": 2e-6, "softening_per_k": 0.002,
+             "beta": 0.2, "mu_delta": 0.15, "v_star_m_s": 1.1}]
+    cols = {k: np.array([r.get(k, 1.0) for r in rows]) for k in PARAM_PATHS}   # thermal / actuator: ignored
+    arr = clutch_arrays(plant, cols)
+    y, tcs, tcm, slip = np.full(2, 0.0085), np.full(2, 330.0), np.full(2, 560.0), np.full(2, 12.0)
+    cap, slope, stat = arr.capacity_slope_static(y, tcs, tcm, slip)
+    for b, r in enumerate(rows):
+        p2 = dataclasses.replace(
+            plant,
+            friction=dataclasses.replace(plant.friction, fade_per_k=r["fade_per_k"], beta=r["beta"],
+                                         mu_delta=r["mu_delta"], v_star_m_s=r["v_star_m_s"]),
+            clutch=dataclasses.replace(plant.clutch, touch_offset_m=r["touch_offset_m"],
+                                       touch_drift_m_per_k=r["touch_drift_m_per_k"]),
+            cushion=dataclasses.replace(plant.cushion, softening_per_k=r["softening_per_k"]))
+        ref = ClutchModel(p2)
+        c_ref, s_ref = ref.capacity_and_slope(y[b], tcs[b], tcm[b], slip[b])
+        assert cap[b] == pytest.approx(c_ref, rel=1e-12)
+        assert slope[b] == pytest.approx(s_ref, rel=1e-12)
+        assert stat[b] == pytest.approx(ref.static_capacity(y[b], tcs[b], tcm[b]), rel=1e-12)
+    assert cap[1] != cap[0]
 
 
 @pytest.mark.parametrize("h,scale", [(20.0, 1.0), (70.0, 4.0), (5.0, 0.5)])

@@ -174,24 +174,3 @@ def test_mu_floor_keeps_friction_positive(params):
     mu = cm.friction_coefficient(0.0, 0.0, 400.0 + C, params)
     assert mu == pytest.approx(params.friction.mu_floor)
     assert math.isfinite(mu)
-
-
-def test_batch_forms_agree_with_the_scalar_model_and_take_parameter_arrays(params):
-    import numpy as np
-    ys = np.array([0.005, 0.0065, 0.0078, 0.0092, 0.0099])
-    tcs = np.array([298.0, 320.0, 350.0, 400.0, 450.0])
-    tcm = np.array([300.0, 420.0, 520.0, 560.0, 620.0])
-    slip = np.array([0.0, 0.3, 5.0, 50.0, -80.0])
-    batch = cm.batch_capacity_nm(ys, tcs, tcm, slip, params)
-    scalar = [cm.clutch_torque_capacity_nm(*a, params) for a in zip(ys, tcs, tcm, slip)]
-    np.testing.assert_allclose(batch, scalar, rtol=1e-12, atol=1e-12)
-    # a column of fade values against perturbed scalar parameter sets
-    fades = np.array([[0.0], [5e-4], [2e-3]])
-    many = cm.batch_capacity_nm(ys, tcs, tcm, slip, params, fade_per_k=fades)
-    assert many.shape == (3, 5)
-    for row, fade in zip(many, fades[:, 0]):
-        p2 = dataclasses.replace(params, friction=dataclasses.replace(params.friction, fade_per_k=float(fade)))
-        ref = [cm.clutch_torque_capacity_nm(*a, p2) for a in zip(ys, tcs, tcm, slip)]
-        np.testing.assert_allclose(row, ref, rtol=1e-12, atol=1e-12)
-    with pytest.raises(TypeError, match="lever_ratio"):
-        cm.batch_capacity_nm(ys, tcs, tcm, slip, params, lever_ratio=3.0)
