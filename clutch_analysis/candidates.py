@@ -177,8 +177,7 @@ class ParametricThermal:
     the probes ``probes_rz`` (thermocouples, (r, z) with z >= 0 in the pressure plate).
     """
 
-    def __init__(self, thermal, radii, dt_s: float, probes_rz=(), h_range=(5.0, 100.0), shifts_rad_s=None,
-                 rel_tol=None):
+    def __init__(self, thermal, radii, dt_s: float, probes_rz, h_range, shifts_rad_s=None, rel_tol=None):
         import dataclasses as dc
         from scipy.sparse.linalg import splu
         import scipy.sparse as sp
@@ -334,6 +333,9 @@ class ReplaySettings:
                                         "at restarts", 0)
     observer_tau_s: float = param("s", "time constant of the engine-speed output-error observer (0: pure "
                                   "open-loop replay)", 0.0)
+    locked_start_accel_s: float = param("s", "a window that starts locked takes the vehicle acceleration (its "
+                                        "initial shaft twist) as the mean over this long before it", 0.0,
+                                        lo_open=True)
     segment_s: float = param("s", "inside a window the speeds restart from the measurement this often "
                              "(multiple shooting)", 0.0, lo_open=True)
     virtual_probe_r_m: float = param("m", "radius of the virtual pressure-plate thermocouple (separating "
@@ -635,8 +637,8 @@ class BatchReplay:
         if locked.any() and i0 > 0.0:
             # locked start: the drive shafts carry the torque that accelerates the vehicle and
             # overcomes the road load; quasi-static twist from the measured acceleration
-            # (mean over the preceding 0.1 s)
-            m = max(a0 - int(round(0.1 / self.dt)), 0)
+            # (mean over the preceding locked_start_accel_s)
+            m = max(a0 - int(round(self.s.locked_start_accel_s / self.dt)), 0)
             acc = (self.we_meas[a0] - self.we_meas[m]) / max((a0 - m) * self.dt, self.dt)
             ts = i0 * (self.te_meas[a0] - (je + j1) * acc)
             theta = np.full(B, ts / k)

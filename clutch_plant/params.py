@@ -160,6 +160,8 @@ class DrivelineParams:
     shaft_stiffness_nm_rad: float = param("N m/rad", "torsional stiffness of the drive shafts, at the wheels", 100.0, 1e6)
     shaft_damping_nm_s_rad: float = param("N m s/rad", "torsional damping of the drive shafts, at the wheels", 0.0, 1e4)
     sync_torque_nm: float = param("N m", "synchronizer torque at the gearbox input during a shift", 0.1, 500.0)
+    shift_open_capacity_nm: float = param("N m", "a gear leaves only while the clutch's static capacity is below "
+                                          "this (clutch open)", 0.0, 100.0, lo_open=True)
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,8 @@ capacity while locked.
 Engine: net torque follows the request through a first-order lag, limited to
 [drag(omega_e), full_load(omega_e)]; below the stall speed the engine stalls
 (torque 0 until reset).  Actuator: position servo (first-order, rate and stroke
-limited).  Gearbox: a gear leaves only with the clutch open (capacity < 1 N m), goes
+limited).  Gearbox: a gear leaves only with the clutch open (static capacity below
+``driveline.shift_open_capacity_nm``), goes
 through neutral (the drive-shaft spring unloads: shift loss) and is engaged after a
 synchronizer with constant torque ``sync_torque_nm`` matches the disc speed to the
 wheel speed (momentum-conserving merge).
@@ -56,8 +57,6 @@ from clutch_core.interface import ClutchTemps, PlantCommand, PlantOutput, TcuMea
 
 __all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m", "slip_step", "locked_step", "slip_step_geared"]
 
-
-_OPEN_CAPACITY_NM = 1.0   # a gear can be pulled out only below this clutch capacity
 
 def road_load_force_n(v_m_s, vehicle, grade_rad: float = 0.0):
     """Road load on the vehicle [N]: rolling resistance, grade and aerodynamic drag.
@@ -200,6 +199,7 @@ class Plant:
         self.c = d.shaft_damping_nm_s_rad
         self.ratios = tuple(params.gear_ratio(g) for g in range(params.n_gears + 1))
         self.t_sync = d.sync_torque_nm
+        self.open_capacity = d.shift_open_capacity_nm
         self.vehicle = v
         self.eng_tau = e.tau_s
         self.stall = e.stall_speed_rad_s
@@ -332,7 +332,7 @@ class Plant:
     def _gear_logic(self, gear_req: int, cap_static: float) -> None:
         if gear_req == self.target_gear or not 0 <= gear_req < len(self.ratios):
             return
-        if cap_static >= _OPEN_CAPACITY_NM:
+        if cap_static >= self.open_capacity:
             return                                   # cannot shift under load: wait
         self.target_gear = gear_req
         if self.gear != 0 or self.syncing:

@@ -38,6 +38,7 @@ diagnose_node:
       slip_rad_s: 2.0           # [rad/s] |slip| above which a sample is slipping (about 20 rpm)
       restart_smooth_samples: 10 # [samples] restarts use a 21-sample (0.2 s) local quadratic fit of the measured speeds
       observer_tau_s: 0.1       # [s] engine-speed observer: 1 N m of clutch-torque error shows as 0.5 rad/s (J_e 0.2 kg m^2, 3 noise sigmas); keeps the hot-facing replay stable
+      locked_start_accel_s: 0.1 # [s] a window starting locked takes its shaft twist from the engine torque and the acceleration over the last 0.1 s (10 samples at 100 Hz: noise / 3, shorter than the ~2.7 Hz shuffle period)
       segment_s: 1000.0         # [s] restart period of the speeds inside a window (1000: never, the observer suffices)
       thermo_stride: 10         # [samples] temperatures compared at 10 Hz (they change over seconds)
       virtual_probe_r_m: 0.0975 # [m] suggested pressure-plate thermocouple: near the mean friction radius (R_m, plant.yaml radii)

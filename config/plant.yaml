@@ -76,6 +76,7 @@ plant_node:
       shaft_stiffness_nm_rad: 10000.0  # [N m/rad] both drive shafts at the wheels (shuffle ~2.7 Hz locked in 1st)
       shaft_damping_nm_s_rad: 250.0  # [N m s/rad] damping ratio ~0.2 of the shuffle mode
       sync_torque_nm: 20.0           # [N m] synchronizer torque at the input (1st->2nd sync in ~0.1 s)
+      shift_open_capacity_nm: 1.0    # [N m] project choice: 'clutch open' for the gear logic (a gear leaves only below this static capacity); far below launch torques (~100-300 N m), above the 0 N m of the kiss point
 
     vehicle:
       mass_kg: 1500.0                # [kg] C-segment car (~1.4 t kerb) + driver; brief 1450-1550

@@ -183,6 +183,21 @@ def test_open_clutch_transmits_nothing_and_engine_idles(params):
     assert out.omega_engine_rad_s == pytest.approx(params.engine.idle_speed_rad_s)
 
 
+def test_a_gear_leaves_only_below_the_configured_open_capacity(params):
+    """driveline.shift_open_capacity_nm (config/plant.yaml) is the gear logic's 'clutch open'."""
+    cm_nom = cm.model_for(params)
+    y = cm.touch_point_actuator_m(COLD.cushion_temp_k, params) + 2e-4     # just past the kiss point
+    cap = cm_nom.static_capacity(y, COLD.cushion_temp_k, COLD.facing_temp_k)
+    assert 0.0 < cap < 50.0
+    for limit, leaves in ((0.5 * cap, False), (2.0 * cap, True)):
+        p2 = dataclasses.replace(params, driveline=dataclasses.replace(params.driveline,
+                                                                       shift_open_capacity_nm=limit))
+        plant = Plant(p2)
+        plant.step_replay(y, 0.0, 1, COLD, p2.sim.substep_s)
+        out = plant.step_replay(y, 0.0, 0, COLD, p2.sim.substep_s)
+        assert (out.gear == 0) is leaves
+
+
 # ---------------------------------------------------------------- replay hook
 def test_replay_uses_measured_position_and_torque_directly(params):
     plant = Plant(params)
