@@ -23,7 +23,7 @@ from clutch_thermal.params import load_thermal_params
 from clutch_analysis.candidates import PARAM_PATHS
 from clutch_plant.params import default_plant_path
 from clutch_thermal.params import default_path as default_thermal_path
-from clutch_analysis.diagnose import _unit
+from clutch_analysis.diagnose import unit as channel_unit
 
 __all__ = ["add_parser", "run", "write_report", "extended_yaml"]
 
@@ -280,4 +280,4 @@ def _figures(res, outdir: Path) -> list[str]:
 
 
 def _unit_of(c: str) -> str:
-    return _unit(c)
+    return channel_unit(c)
