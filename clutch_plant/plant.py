@@ -422,7 +422,15 @@ class Plant:
         it = self.ratios[self.target_gear] if self.syncing else 0.0
         tf, w1, ww1, xm = locked_step(te, tr, i, dt, self.je, self.j1, self.j2, self.k, self.c,
                                       w0, ww0, self.theta, tsy, it)
-        self._account(te, tr, dt, xm, tsy, it, w0, w0, ww0, w1, w1, ww1)
+        self.theta += dt * xm
+        self.damping_loss_j += self.c * xm * xm * dt
+        wm = 0.5 * (w0 + w1)
+        if self.syncing:
+            self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - wm)
+        self.engine_work_j += te * dt * wm
+        self.road_work_j += tr * dt * 0.5 * (ww0 + ww1)
+        self.we = self.wc = w1
+        self.ww = ww1
         return tf
 
     def _slip_step(self, te, tr, i, dt, tcs, tcm, sgn) -> float:
@@ -435,20 +443,16 @@ class Plant:
         it = self.ratios[self.target_gear] if self.syncing else 0.0
         tf, we1, wc1, ww1, xm = slip_step(te, tr, i, dt, self.je, self.j1, self.j2, self.k, self.c,
                                           we0, wc0, ww0, self.theta, sgn * cap, slope, tsy, it)
-        self.clutch_heat_j += tf * dt * (0.5 * (we0 + we1) - 0.5 * (wc0 + wc1))
-        self._account(te, tr, dt, xm, tsy, it, we0, wc0, ww0, we1, wc1, ww1)
-        return tf
-
-    def _account(self, te, tr, dt, xm, tsy, it, we0, wc0, ww0, we1, wc1, ww1) -> None:
-        """New state and energy accounts of one sub-step, with the midpoint speeds the step used
-        (shaft twist and damping, synchronizer heat, engine and road work; clutch heat: the caller)."""
         self.theta += dt * xm
         self.damping_loss_j += self.c * xm * xm * dt
+        wem, wcm = 0.5 * (we0 + we1), 0.5 * (wc0 + wc1)
         if self.syncing:
-            self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - 0.5 * (wc0 + wc1))
-        self.engine_work_j += te * dt * (0.5 * (we0 + we1))
+            self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - wcm)
+        self.engine_work_j += te * dt * wem
+        self.clutch_heat_j += tf * dt * (wem - wcm)
         self.road_work_j += tr * dt * 0.5 * (ww0 + ww1)
         self.we, self.wc, self.ww = we1, wc1, ww1
+        return tf
 
     def _sync_finish(self, ww0: float, wc0: float) -> None:
         it = self.ratios[self.target_gear]
