@@ -38,7 +38,8 @@ capacity while locked.
 Engine: net torque follows the request through a first-order lag, limited to
 [drag(omega_e), full_load(omega_e)]; below the stall speed the engine stalls
 (torque 0 until reset).  Actuator: position servo (first-order, rate and stroke
-limited).  Gearbox: a gear leaves only with the clutch open (capacity < 1 N m), goes
+limited).  Gearbox: a gear leaves only with the clutch open (static capacity below
+``driveline.shift_open_capacity_nm``), goes
 through neutral (the drive-shaft spring unloads: shift loss) and is engaged after a
 synchronizer with constant torque ``sync_torque_nm`` matches the disc speed to the
 wheel speed (momentum-conserving merge).
@@ -55,9 +56,7 @@ from clutch_plant.clutch_model import model_for
 from clutch_core.geometry import heat_flux_per_pair_w_m2
 from clutch_core.interface import ClutchTemps, PlantCommand, PlantOutput, TcuMeasurement
 
-__all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m"]
-
-_OPEN_CAPACITY_NM = 1.0   # a gear can be pulled out only below this clutch capacity
+__all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m", "slip_step", "locked_step", "slip_step_geared"]
 
 
 def road_load_force_n(v_m_s, vehicle, grade_rad: float = 0.0):
@@ -102,7 +101,7 @@ def slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf):
     drive shaft stiffness ``k`` and damping ``c``, total ratio ``i``; the friction torque is
     implicit through its slope: T_fc = t0 + kf * (slip_mid - slip_0), the midpoint
     linearisation of eq. (3) in the slip speed.  Returns (T_fc, omega_c1, omega_w1,
-    shaft twist rate at the midpoint).  Shared by ``Plant`` and the diagnosis' batched replay.
+    shaft twist rate at the midpoint).  The geared part of :func:`slip_step`.
     """
     h = 0.5 * dt
     c1 = k * h + c
@@ -120,6 +119,55 @@ def slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf):
     ww1 = ww0 + dt / j2 * (ts - tr)
     xm = 0.5 * (wc1 + wc0) / i - 0.5 * (ww1 + ww0)
     return tf, wc1, ww1, xm
+
+
+def slip_step(te, tr, i, dt, je, j1, j2, k, c, we0, wc0, ww0, theta, t0, kf, tsy=0.0, it=0.0):
+    """One implicit-midpoint sub-step of the slipping clutch: engine and disc at two speeds.
+
+    The kernel of :class:`Plant` and of the diagnosis' batched replay: plain arithmetic, so
+    the states, inputs and clutch terms may be floats (the plant) or numpy arrays (one entry
+    per parameter set); the ratio ``i`` is a float.  Engine torque ``te``, road load ``tr``
+    (at the wheels), friction torque ``t0 + kf (slip_mid - slip_0)`` (``t0`` signed eq. (3)
+    capacity, ``kf`` its slope in |slip|, taken implicitly).  In gear (``i > 0``)
+    :func:`slip_step_geared`; in neutral (``i = 0``) the disc side is free but for the
+    synchronizer torque ``tsy`` towards the target ratio ``it`` (0 without synchronizer).
+    Returns (T_fc, omega_e1, omega_c1, omega_w1, shaft twist rate at the midpoint (0 in neutral)).
+    """
+    if i > 0.0:
+        tf, wc1, ww1, xm = slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf)
+    else:
+        h = 0.5 * dt
+        tf = (t0 + kf * h * (te / je - tsy / j1)) / (1.0 + kf * h * (1.0 / je + 1.0 / j1))
+        wc1 = wc0 + dt / j1 * (tf + tsy)
+        ww1 = ww0 - dt / j2 * (tr + tsy * it)
+        xm = 0.0
+    we1 = we0 + dt / je * (te - tf)
+    return tf, we1, wc1, ww1, xm
+
+
+def locked_step(te, tr, i, dt, je, j1, j2, k, c, w0, ww0, theta, tsy=0.0, it=0.0):
+    """One implicit-midpoint sub-step of the locked clutch: one speed omega = omega_e = omega_c.
+
+    Same conventions as :func:`slip_step` (floats or numpy arrays; shared by :class:`Plant`
+    and the diagnosis' batched replay).  Returns (T_fc, omega_1, omega_w1, shaft twist rate at
+    the midpoint (0 in neutral)); T_fc is the torque the clutch transmits, the reaction the
+    engine side needs (allowed while it is inside the static capacity).
+    """
+    h = 0.5 * dt
+    j = je + j1
+    if i > 0.0:
+        c1 = k * h + c
+        x0 = w0 / i - ww0
+        a22 = 1.0 + c1 * h * (1.0 / (i * i * j) + 1.0 / j2)
+        ts = (k * theta + c1 * (x0 + h * te / (i * j) + h * tr / j2)) / a22
+        w1 = w0 + dt / j * (te - ts / i)
+        ww1 = ww0 + dt / j2 * (ts - tr)
+        xm = 0.5 * (w1 + w0) / i - 0.5 * (ww1 + ww0)
+    else:
+        w1 = w0 + dt / j * (te + tsy)
+        ww1 = ww0 - dt / j2 * (tr + tsy * it)
+        xm = 0.0
+    return te - je * (w1 - w0) / dt, w1, ww1, xm
 
 
 def _interp(xs, ys, x):
@@ -152,6 +200,7 @@ class Plant:
         self.c = d.shaft_damping_nm_s_rad
         self.ratios = tuple(params.gear_ratio(g) for g in range(params.n_gears + 1))
         self.t_sync = d.sync_torque_nm
+        self.open_capacity = d.shift_open_capacity_nm
         self.vehicle = v
         self.eng_tau = e.tau_s
         self.stall = e.stall_speed_rad_s
@@ -284,7 +333,7 @@ class Plant:
     def _gear_logic(self, gear_req: int, cap_static: float) -> None:
         if gear_req == self.target_gear or not 0 <= gear_req < len(self.ratios):
             return
-        if cap_static >= _OPEN_CAPACITY_NM:
+        if cap_static >= self.open_capacity:
             return                                   # cannot shift under load: wait
         self.target_gear = gear_req
         if self.gear != 0 or self.syncing:
@@ -369,60 +418,37 @@ class Plant:
     def _locked_step(self, te: float, tr: float, i: float, dt: float) -> float:
         """One speed omega = omega_e = omega_c; returns the transmitted clutch torque."""
         self._save()
-        h = 0.5 * dt
-        je, j2 = self.je, self.j2
-        j = je + self.j1
         w0, ww0 = self.we, self.ww
-        if i > 0.0:
-            k, c1 = self.k, self.k * h + self.c
-            x0 = w0 / i - ww0
-            a22 = 1.0 + c1 * h * (1.0 / (i * i * j) + 1.0 / j2)
-            ts = (k * self.theta + c1 * (x0 + h * te / (i * j) + h * tr / j2)) / a22
-            w1 = w0 + dt / j * (te - ts / i)
-            ww1 = ww0 + dt / j2 * (ts - tr)
-            xm = 0.5 * (w1 + w0) / i - 0.5 * (ww1 + ww0)
-            self.theta += dt * xm
-            self.damping_loss_j += self.c * xm * xm * dt
-        else:
-            tsy = self._sync_torque(w0, ww0) if self.syncing else 0.0
-            w1 = w0 + dt / j * (te + tsy)
-            ww1 = ww0 - dt / j2 * (tr + tsy * (self.ratios[self.target_gear] if self.syncing else 0.0))
-            if self.syncing:
-                it = self.ratios[self.target_gear]
-                self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - 0.5 * (w0 + w1))
+        tsy = self._sync_torque(w0, ww0) if self.syncing else 0.0
+        it = self.ratios[self.target_gear] if self.syncing else 0.0
+        tf, w1, ww1, xm = locked_step(te, tr, i, dt, self.je, self.j1, self.j2, self.k, self.c,
+                                      w0, ww0, self.theta, tsy, it)
+        self.theta += dt * xm
+        self.damping_loss_j += self.c * xm * xm * dt
         wm = 0.5 * (w0 + w1)
+        if self.syncing:
+            self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - wm)
         self.engine_work_j += te * dt * wm
         self.road_work_j += tr * dt * 0.5 * (ww0 + ww1)
         self.we = self.wc = w1
         self.ww = ww1
-        return te - je * (w1 - w0) / dt
+        return tf
 
     def _slip_step(self, te, tr, i, dt, tcs, tcm, sgn) -> float:
         """Two speeds; friction torque implicit through its slope. Returns T_fc."""
         self._save()
-        h = 0.5 * dt
-        je, j1, j2 = self.je, self.j1, self.j2
         we0, wc0, ww0 = self.we, self.wc, self.ww
-        s0 = we0 - wc0
-        cap, slope = self.clutch.capacity_and_slope(self.y, tcs, tcm, s0)
+        cap, slope = self.clutch.capacity_and_slope(self.y, tcs, tcm, we0 - wc0)
         self.cap = cap
-        t0 = sgn * cap
-        kf = slope
-        if i > 0.0:
-            tf, wc1, ww1, xm = slip_step_geared(te, tr, i, dt, je, j1, j2, self.k, self.c,
-                                                wc0, ww0, self.theta, t0, kf)
-            self.theta += dt * xm
-            self.damping_loss_j += self.c * xm * xm * dt
-        else:
-            tsy = self._sync_torque(wc0, ww0) if self.syncing else 0.0
-            tf = (t0 + kf * h * (te / je - tsy / j1)) / (1.0 + kf * h * (1.0 / je + 1.0 / j1))
-            wc1 = wc0 + dt / j1 * (tf + tsy)
-            it = self.ratios[self.target_gear] if self.syncing else 0.0
-            ww1 = ww0 - dt / j2 * (tr + tsy * it)
-            if self.syncing:
-                self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - 0.5 * (wc0 + wc1))
-        we1 = we0 + dt / je * (te - tf)
+        tsy = self._sync_torque(wc0, ww0) if self.syncing else 0.0
+        it = self.ratios[self.target_gear] if self.syncing else 0.0
+        tf, we1, wc1, ww1, xm = slip_step(te, tr, i, dt, self.je, self.j1, self.j2, self.k, self.c,
+                                          we0, wc0, ww0, self.theta, sgn * cap, slope, tsy, it)
+        self.theta += dt * xm
+        self.damping_loss_j += self.c * xm * xm * dt
         wem, wcm = 0.5 * (we0 + we1), 0.5 * (wc0 + wc1)
+        if self.syncing:
+            self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - wcm)
         self.engine_work_j += te * dt * wem
         self.clutch_heat_j += tf * dt * (wem - wcm)
         self.road_work_j += tr * dt * 0.5 * (ww0 + ww1)
