@@ -17,7 +17,7 @@ this module adds what only a graph run has: the observer's error, missed deadlin
 commands that never arrived and the nodes' fault reports on ``diagnostics``.
 
 A bag that cannot be read (missing, truncated, corrupt, not a graph run) raises
-:class:`clutch_core.config.ConfigError` with one line.
+:class:`clutch_core.errors.BagError` with one line.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from clutch_core.config import ConfigError
+from clutch_core.errors import BagError
 from clutch_core import topics as T
 from clutch_analysis.metrics import engagement_metrics
 from clutch_core.units import KELVIN_OFFSET
@@ -53,12 +53,12 @@ def _open_reader(path: Path):
     from rosbags.rosbag2 import Reader
     path = Path(path)
     if not path.exists():
-        raise ConfigError(f"{path}: bag not found")
+        raise BagError(f"{path}: bag not found")
     try:
         reader = Reader(path)
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several types for a bad bag
-        raise ConfigError(f"{path}: not a readable rosbag2 ({_one_line(exc)})") from None
+        raise BagError(f"{path}: not a readable rosbag2 ({_one_line(exc)})") from None
     return reader
 
 
@@ -74,7 +74,7 @@ def raw_messages(path):
         for conn, t, raw in reader.messages():
             yield conn.topic, conn.msgtype, t, bytes(raw)
     except Exception as exc:  # noqa: BLE001
-        raise ConfigError(f"{path}: bag is truncated or corrupt ({_one_line(exc)})") from None
+        raise BagError(f"{path}: bag is truncated or corrupt ({_one_line(exc)})") from None
     finally:
         reader.close()
 
@@ -112,14 +112,14 @@ def read_bag(path) -> BagData:
                 continue
             else:
                 tables.setdefault(conn.topic, {})[_stamp(msg)] = msg   # a repeated stamp: last wins
-    except ConfigError:
+    except BagError:
         raise
     except Exception as exc:  # noqa: BLE001
-        raise ConfigError(f"{path}: bag is truncated or corrupt ({_one_line(exc)})") from None
+        raise BagError(f"{path}: bag is truncated or corrupt ({_one_line(exc)})") from None
     finally:
         reader.close()
     if params is None or T.TRUTH_DRIVELINE not in tables:
-        raise ConfigError(f"{path}: not a clutch graph run (no {T.PARAMETERS} or {T.TRUTH_DRIVELINE} messages)")
+        raise BagError(f"{path}: not a clutch graph run (no {T.PARAMETERS} or {T.TRUTH_DRIVELINE} messages)")
     dt_ns = int(params["control_period_ns"])
     series = bag_series(tables, dt_ns, int(params.get("graph", {}).get("radial_every_steps", 1)))
     return BagData(path=path, control_period_ns=dt_ns, parameters=params, series=series, counts=counts,
@@ -236,7 +236,7 @@ def analyze_bag(path) -> dict:
     s = data.series
     valid = s["engagement"] >= 0
     if not np.any(valid):
-        raise ConfigError(f"{path}: bag holds no complete control period")
+        raise BagError(f"{path}: bag holds no complete control period")
     sv = {k: np.asarray(v)[valid] for k, v in s.items()}
     truth = engagement_metrics(sv)
     est_series = dict(sv)

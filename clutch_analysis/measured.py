@@ -22,7 +22,7 @@ CSV schema (``docs/diagnose.md`` is the user documentation)::
   declared on a ``# thermocouple:`` line with its radius ``r_m`` and axial depth
   ``z_m`` below the friction surface of the pressure plate.
 
-Validation turns every defect into a one-line :class:`ConfigError` naming the file and
+Validation turns every defect into a one-line :class:`~clutch_core.errors.MeasuredDataError` naming the file and
 the problem: a missing required channel, an unknown column, a non-numeric cell, time
 not strictly increasing (unsorted or duplicate), NaN runs longer than the configured
 limit (shorter dropouts are linearly interpolated and listed in ``notes``), values
@@ -45,7 +45,9 @@ from typing import Iterable
 
 import numpy as np
 
-from clutch_core.config import ConfigError, config_dir, load_section, param, read_text
+from clutch_core.config import config_dir, load_section, param, read_text
+from clutch_core.errors import MeasuredDataError
+from clutch_core.units import KELVIN_OFFSET
 
 __all__ = [
     "REQUIRED", "OPTIONAL", "UNIT_HINTS", "MeasuredLimits", "ChannelLimits", "MeasuredData",
@@ -196,18 +198,18 @@ def _parse_header(lines: Iterable[str], src: str) -> tuple[dict[str, tuple[float
         val = val.strip()
         if key == "clutch-measured":
             if val != str(SCHEMA_VERSION):
-                raise ConfigError(f"{src}: schema version {val!r} not supported (expected {SCHEMA_VERSION})")
+                raise MeasuredDataError(f"{src}: schema version {val!r} not supported (expected {SCHEMA_VERSION})")
         elif key == "thermocouple":
             parts = val.split()
             if not parts or not _TC_RE.match(parts[0]):
-                raise ConfigError(f"{src}: thermocouple line {val!r}: name must look like tc_<name>_k")
+                raise MeasuredDataError(f"{src}: thermocouple line {val!r}: name must look like tc_<name>_k")
             kv = dict(p.split("=", 1) for p in parts[1:] if "=" in p)
             try:
                 r_m, z_m = float(kv["r_m"]), float(kv["z_m"])
             except (KeyError, ValueError):
-                raise ConfigError(f"{src}: thermocouple {parts[0]}: needs numeric r_m=... z_m=...") from None
+                raise MeasuredDataError(f"{src}: thermocouple {parts[0]}: needs numeric r_m=... z_m=...") from None
             if not (0.0 < r_m < 1.0 and 0.0 <= z_m < 0.1):
-                raise ConfigError(f"{src}: thermocouple {parts[0]}: position r_m={r_m:g} z_m={z_m:g} "
+                raise MeasuredDataError(f"{src}: thermocouple {parts[0]}: position r_m={r_m:g} z_m={z_m:g} "
                                   "implausible (metres expected)")
             tcs[parts[0]] = (r_m, z_m)
         else:
@@ -227,19 +229,19 @@ def read_csv(path: str | Path, limits: MeasuredLimits | None = None) -> Measured
     comments = [ln for ln in lines if ln.startswith("#")]
     body = [ln for ln in lines if ln.strip() and not ln.startswith("#")]
     if not body:
-        raise ConfigError(f"{src}: no header row (empty file?)")
+        raise MeasuredDataError(f"{src}: no header row (empty file?)")
     tcs, meta = _parse_header(comments, src)
     reader = csv.reader(io.StringIO("\n".join(body)))
     header = [h.strip() for h in next(reader)]
     if len(set(header)) != len(header):
         dup = next(h for h in header if header.count(h) > 1)
-        raise ConfigError(f"{src}: column {dup!r} appears twice")
+        raise MeasuredDataError(f"{src}: column {dup!r} appears twice")
     rows = list(reader)
     cols: dict[str, np.ndarray] = {}
     data = np.full((len(rows), len(header)), np.nan)
     for i, row in enumerate(rows):
         if len(row) != len(header):
-            raise ConfigError(f"{src}: row {i + 2}: {len(row)} fields, header has {len(header)} (truncated?)")
+            raise MeasuredDataError(f"{src}: row {i + 2}: {len(row)} fields, header has {len(header)} (truncated?)")
         for j, cell in enumerate(row):
             cell = cell.strip()
             if cell == "" or cell.lower() in ("nan", "na", "null"):
@@ -247,7 +249,7 @@ def read_csv(path: str | Path, limits: MeasuredLimits | None = None) -> Measured
             try:
                 data[i, j] = float(cell)
             except ValueError:
-                raise ConfigError(f"{src}: row {i + 2}, column {header[j]}: not a number ({cell!r})") from None
+                raise MeasuredDataError(f"{src}: row {i + 2}, column {header[j]}: not a number ({cell!r})") from None
     for j, h in enumerate(header):
         cols[h] = data[:, j]
     return validate(cols, source=src, thermocouples=tcs, meta=meta, limits=limits)
@@ -257,7 +259,7 @@ def write_csv(data: MeasuredData, path: str | Path, *, comment: str | None = Non
     """Write ``data`` in the CSV schema (refuses to overwrite an existing file)."""
     path = Path(path)
     if path.exists():
-        raise ConfigError(f"{path}: already exists (refusing to overwrite)")
+        raise MeasuredDataError(f"{path}: already exists (refusing to overwrite)")
     names = ["t_s"] + (["engagement"]) + [c for c in data.channels if c != "engagement"]
     cols = [data.t_s, data.engagement.astype(float)] + [data.channels[c] for c in names[2:]]
     out = io.StringIO()
@@ -297,10 +299,10 @@ def _check_range(name: str, x: np.ndarray, lim: ChannelLimits, kind: str, src: s
     small, large = UNIT_HINTS[kind]
     if peak > lim.max_abs:
         i = int(np.nanargmax(np.abs(x)))
-        raise ConfigError(f"{src}: {name}: |value| {peak:.4g} at sample {i} exceeds plausible {lim.max_abs:g} "
+        raise MeasuredDataError(f"{src}: {name}: |value| {peak:.4g} at sample {i} exceeds plausible {lim.max_abs:g} "
                           f"(unit off? {small})")
     if peak < lim.min_peak:
-        raise ConfigError(f"{src}: {name}: largest |value| {peak:.4g} below plausible {lim.min_peak:g} "
+        raise MeasuredDataError(f"{src}: {name}: largest |value| {peak:.4g} below plausible {lim.min_peak:g} "
                           f"(unit off? {large})")
 
 
@@ -317,45 +319,45 @@ def validate(cols: dict[str, np.ndarray], *, source: str, thermocouples: dict[st
     notes: list[str] = []
     for name in REQUIRED:
         if name not in cols:
-            raise ConfigError(f"{src}: missing required channel {name} ({REQUIRED[name]})")
+            raise MeasuredDataError(f"{src}: missing required channel {name} ({REQUIRED[name]})")
     for name in cols:
         if name in REQUIRED or name in OPTIONAL:
             continue
         if _TC_RE.match(name):
             if name not in tcs:
-                raise ConfigError(f"{src}: thermocouple column {name}: no '# thermocouple: {name} r_m=.. z_m=..' "
+                raise MeasuredDataError(f"{src}: thermocouple column {name}: no '# thermocouple: {name} r_m=.. z_m=..' "
                                   "line gives its position")
             continue
-        raise ConfigError(f"{src}: unknown column {name!r} (schema: {', '.join(REQUIRED)}, optional "
+        raise MeasuredDataError(f"{src}: unknown column {name!r} (schema: {', '.join(REQUIRED)}, optional "
                           f"{', '.join(OPTIONAL)}, tc_<name>_k)")
     for name in tcs:
         if name not in cols:
-            raise ConfigError(f"{src}: thermocouple {name} declared but no column {name}")
+            raise MeasuredDataError(f"{src}: thermocouple {name} declared but no column {name}")
     n = int(np.asarray(cols["t_s"]).size)
     if n < lim.min_samples:
-        raise ConfigError(f"{src}: only {n} samples (need at least {lim.min_samples})")
+        raise MeasuredDataError(f"{src}: only {n} samples (need at least {lim.min_samples})")
     t = np.asarray(cols["t_s"], dtype=float)
     if np.isnan(t).any():
         i = int(np.flatnonzero(np.isnan(t))[0])
-        raise ConfigError(f"{src}: t_s: missing time at sample {i}")
+        raise MeasuredDataError(f"{src}: t_s: missing time at sample {i}")
     dt = np.diff(t)
     if (dt == 0).any():
         i = int(np.flatnonzero(dt == 0)[0]) + 1
-        raise ConfigError(f"{src}: t_s: duplicate time {t[i]:.6g} s at sample {i}")
+        raise MeasuredDataError(f"{src}: t_s: duplicate time {t[i]:.6g} s at sample {i}")
     if (dt < 0).any():
         i = int(np.flatnonzero(dt < 0)[0]) + 1
-        raise ConfigError(f"{src}: t_s: not sorted, time goes back from {t[i - 1]:.6g} to {t[i]:.6g} s "
+        raise MeasuredDataError(f"{src}: t_s: not sorted, time goes back from {t[i - 1]:.6g} to {t[i]:.6g} s "
                           f"at sample {i}")
     med = float(np.median(dt))
     if med > lim.max_dt_s:
-        raise ConfigError(f"{src}: t_s: median sample period {med:.4g} s exceeds plausible {lim.max_dt_s:g} s "
+        raise MeasuredDataError(f"{src}: t_s: median sample period {med:.4g} s exceeds plausible {lim.max_dt_s:g} s "
                           "(unit off? ms instead of s?)")
     if med < lim.min_dt_s:
-        raise ConfigError(f"{src}: t_s: median sample period {med:.4g} s below plausible {lim.min_dt_s:g} s "
+        raise MeasuredDataError(f"{src}: t_s: median sample period {med:.4g} s below plausible {lim.min_dt_s:g} s "
                           "(unit off? us or ns instead of s?)")
     if dt.max() > lim.max_gap_factor * med:
         i = int(np.argmax(dt)) + 1
-        raise ConfigError(f"{src}: t_s: gap of {dt.max():.4g} s before sample {i} (t={t[i]:.6g} s) is more than "
+        raise MeasuredDataError(f"{src}: t_s: gap of {dt.max():.4g} s before sample {i} (t={t[i]:.6g} s) is more than "
                           f"{lim.max_gap_factor:g} sample periods (truncated or spliced log?)")
     out: dict[str, np.ndarray] = {}
     for name, raw in cols.items():
@@ -363,16 +365,16 @@ def validate(cols: dict[str, np.ndarray], *, source: str, thermocouples: dict[st
             continue
         x = np.asarray(raw, dtype=float).copy()
         if x.size != n:
-            raise ConfigError(f"{src}: {name}: {x.size} samples, t_s has {n}")
+            raise MeasuredDataError(f"{src}: {name}: {x.size} samples, t_s has {n}")
         runs = _nan_runs(x)
         if runs and len(runs) == 1 and runs[0][1] == n and name not in REQUIRED:
             continue  # an empty optional column is an absent channel
         for start, length in runs:
             if length > lim.max_nan_run_samples:
-                raise ConfigError(f"{src}: {name}: NaN run of {length} samples from t={t[start]:.6g} s "
+                raise MeasuredDataError(f"{src}: {name}: NaN run of {length} samples from t={t[start]:.6g} s "
                                   f"(limit {lim.max_nan_run_samples})")
             if start == 0 or start + length == n:
-                raise ConfigError(f"{src}: {name}: NaN at the {'start' if start == 0 else 'end'} of the data "
+                raise MeasuredDataError(f"{src}: {name}: NaN at the {'start' if start == 0 else 'end'} of the data "
                                   "cannot be interpolated")
         if runs:
             bad = np.isnan(x)
@@ -381,7 +383,7 @@ def validate(cols: dict[str, np.ndarray], *, source: str, thermocouples: dict[st
         if name in ("engagement", "gear"):
             if not np.all(x == np.round(x)):
                 i = int(np.flatnonzero(x != np.round(x))[0])
-                raise ConfigError(f"{src}: {name}: not an integer at sample {i} ({x[i]!r})")
+                raise MeasuredDataError(f"{src}: {name}: not an integer at sample {i} ({x[i]!r})")
         out[name] = x
     for name, kind in _KIND.items():
         if name in out:
@@ -390,20 +392,20 @@ def validate(cols: dict[str, np.ndarray], *, source: str, thermocouples: dict[st
         x = out[name]
         lo, hi = float(x.min()), float(x.max())
         if lo < lim.temp_min_k:
-            raise ConfigError(f"{src}: {name}: {lo:.4g} below plausible {lim.temp_min_k:g} K (unit off? "
+            raise MeasuredDataError(f"{src}: {name}: {lo:.4g} below plausible {lim.temp_min_k:g} K (unit off? "
                               f"{UNIT_HINTS['temp'][1]})")
         if hi > lim.temp_max_k:
-            raise ConfigError(f"{src}: {name}: {hi:.4g} above plausible {lim.temp_max_k:g} K (unit off? "
+            raise MeasuredDataError(f"{src}: {name}: {hi:.4g} above plausible {lim.temp_max_k:g} K (unit off? "
                               f"{UNIT_HINTS['temp'][0]})")
     if "gear" in out and (out["gear"].min() < -1 or out["gear"].max() > 16):
-        raise ConfigError(f"{src}: gear: values outside -1..16")
+        raise MeasuredDataError(f"{src}: gear: values outside -1..16")
     if "vehicle_mass_kg" in out and out["vehicle_mass_kg"].min() <= 0:
-        raise ConfigError(f"{src}: vehicle_mass_kg: must be positive")
+        raise MeasuredDataError(f"{src}: vehicle_mass_kg: must be positive")
     if "engagement" in out:
         e = out.pop("engagement")
         if (np.diff(e) < 0).any():
             i = int(np.flatnonzero(np.diff(e) < 0)[0]) + 1
-            raise ConfigError(f"{src}: engagement: index decreases at sample {i}")
+            raise MeasuredDataError(f"{src}: engagement: index decreases at sample {i}")
         _, eng = np.unique(e, return_inverse=True)
         eng = eng.astype(int)
     else:
@@ -441,7 +443,7 @@ def load_measured(path: str | Path, limits: MeasuredLimits | None = None) -> Mea
     """Read a measured data set: a ``.csv`` file or a rosbag2 (directory, ``.mcap`` or ``.db3``)."""
     path = Path(path)
     if not path.exists():
-        raise ConfigError(f"{path}: not found")
+        raise MeasuredDataError(f"{path}: not found")
     if path.is_file() and path.suffix.lower() == ".csv":
         return read_csv(path, limits)
     cols, tcs, meta = read_bag_columns(path)
@@ -481,7 +483,7 @@ def _bag_dir(path: Path) -> Path:
         return path
     if (path.parent / "metadata.yaml").exists():
         return path.parent
-    raise ConfigError(f"{path}: not a rosbag2 (no metadata.yaml next to it) and not a .csv file")
+    raise MeasuredDataError(f"{path}: not a rosbag2 (no metadata.yaml next to it) and not a .csv file")
 
 
 def read_bag_columns(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, tuple[float, float]],
@@ -489,14 +491,14 @@ def read_bag_columns(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str,
     """Channels of a rosbag2 resampled on the time base of ``omega_engine_rad_s``.
 
     Returns raw columns for :func:`validate`.  A truncated or corrupt bag, a bag with
-    no known topic, or a channel topic without messages is a one-line ``ConfigError``.
+    no known topic, or a channel topic without messages is a one-line ``MeasuredDataError``.
     """
     path = Path(path)
     bagdir = _bag_dir(path)
     try:
         from rosbags.highlevel import AnyReader
     except ImportError:  # pragma: no cover - pinned dependency
-        raise ConfigError(f"{path}: reading bags needs the 'rosbags' package") from None
+        raise MeasuredDataError(f"{path}: reading bags needs the 'rosbags' package") from None
     lookup = {}
     for ch, topics in BAG_TOPICS.items():
         for tp in topics:
@@ -516,7 +518,7 @@ def read_bag_columns(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str,
                 if ch is not None:
                     conns.append((c, ch))
             if not conns:
-                raise ConfigError(f"{path}: bag has none of the measured-data topics ({JOINTSTATE_TOPIC}, "
+                raise MeasuredDataError(f"{path}: bag has none of the measured-data topics ({JOINTSTATE_TOPIC}, "
                                   f"{', '.join(t[0] for t in BAG_TOPICS.values())})")
             chan_of = {c.id: ch for c, ch in conns}
             for c, ts, raw in reader.messages(connections=[c for c, _ in conns]):
@@ -533,19 +535,19 @@ def read_bag_columns(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str,
                                 s_[1].append(float(arr[k]))
                     continue
                 if hasattr(msg, "temperature"):
-                    val = float(msg.temperature) + 273.15
+                    val = float(msg.temperature) + KELVIN_OFFSET
                 else:
                     val = float(msg.data)
                 s = series.setdefault(ch, ([], []))
                 s[0].append(int(ts))
                 s[1].append(val)
-    except ConfigError:
+    except MeasuredDataError:
         raise
     except Exception as exc:  # rosbags raises several types for truncated/corrupt storage
         msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
-        raise ConfigError(f"{path}: truncated or corrupt bag ({msg})") from None
+        raise MeasuredDataError(f"{path}: truncated or corrupt bag ({msg})") from None
     if "omega_engine_rad_s" not in series:
-        raise ConfigError(f"{path}: missing required channel omega_engine_rad_s (topic "
+        raise MeasuredDataError(f"{path}: missing required channel omega_engine_rad_s (topic "
                           f"{JOINTSTATE_TOPIC} row engine, or {BAG_TOPICS['omega_engine_rad_s'][0]})")
     t_ns = np.asarray(series["omega_engine_rad_s"][0], dtype=np.int64)
     cols: dict[str, np.ndarray] = {"t_s": (t_ns - t_ns[0]) * 1e-9}
@@ -574,5 +576,5 @@ def read_bag_columns(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str,
         pass
     for ch in list(cols):
         if _TC_RE.match(ch) and ch not in tcs:
-            raise ConfigError(f"{path}: thermocouple topic {ch}: no position in metadata.yaml custom_data")
+            raise MeasuredDataError(f"{path}: thermocouple topic {ch}: no position in metadata.yaml custom_data")
     return cols, tcs, meta

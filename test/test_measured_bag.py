@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from clutch_analysis.measured import load_measured
-from clutch_core.config import ConfigError
+from clutch_core.errors import MeasuredDataError
 
 rosbags = pytest.importorskip("rosbags")
 
@@ -50,7 +50,7 @@ def test_truncated_bag_is_a_one_line_error(tmp_path):
     storage = next(p for p in bag.iterdir() if p.suffix in (".db3", ".mcap"))
     data = storage.read_bytes()
     storage.write_bytes(data[: len(data) // 3])
-    with pytest.raises(ConfigError) as exc:
+    with pytest.raises(MeasuredDataError) as exc:
         load_measured(bag)
     msg = str(exc.value)
     assert "\n" not in msg and str(bag) in msg

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from clutch_analysis.measured import MeasuredData, load_measured, read_csv, write_csv
-from clutch_core.config import ConfigError
+from clutch_core.errors import MeasuredDataError
 
 
 def _columns(n=600):
@@ -38,7 +38,7 @@ def _write(tmp_path, cols, name="d.csv", header="# clutch-measured: 1\n# thermoc
 
 
 def _error(path):
-    with pytest.raises(ConfigError) as exc:
+    with pytest.raises(MeasuredDataError) as exc:
         load_measured(path)
     msg = str(exc.value)
     assert "\n" not in msg and str(path) in msg
@@ -61,7 +61,7 @@ def test_write_then_read_round_trips_and_refuses_to_overwrite(tmp_path):
     assert np.array_equal(d2.engagement, d.engagement)
     for k, v in d.channels.items():
         np.testing.assert_allclose(d2.channels[k], v, rtol=1e-6)
-    with pytest.raises(ConfigError, match="already exists"):
+    with pytest.raises(MeasuredDataError, match="already exists"):
         write_csv(d, out)
 
 
