@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-__all__ = ["engagement_metrics", "REQUIRED_KEYS"]
+__all__ = ["engagement_metrics", "run_summary", "clean_number", "REQUIRED_KEYS"]
 
 REQUIRED_KEYS = ("t_s", "omega_engine_rad_s", "omega_clutch_rad_s", "clutch_torque_nm",
                  "heat_power_w", "heat_flux_w_m2", "vehicle_accel_m_s2", "locked", "engagement")
@@ -135,3 +135,41 @@ def _mpc_metrics(series, m) -> dict:
         if st.size:
             d["mpc_solve_p99_ms"] = float(np.percentile(st, 99) * 1e3)
     return d
+
+
+def clean_number(v):
+    """A JSON-ready scalar: numpy scalars as Python numbers, NaN/inf as ``None``."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, (np.floating,)):
+        return clean_number(float(v))
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    return v
+
+
+def run_summary(scenario_name: str, outcome) -> dict:
+    """The summary of one closed-loop run (:class:`clutch_sim.run.RunOutcome`): what
+    ``clutch simulate`` writes to ``summary.json`` and what a sweep case keeps, per engagement
+    the :func:`engagement_metrics` and the energy-balance residual."""
+    result, wall_s = outcome.result, outcome.wall_s
+    s = result.series
+    sim_t = float(s["t_s"][-1]) if len(s["t_s"]) else 0.0
+    metrics = engagement_metrics(s)
+    engs = [{k: clean_number(v) for k, v in e.items()} for e in metrics]
+    for e, en in zip(engs, result.energy):
+        e["energy_balance_residual_j"] = clean_number(float(en["residual_j"]))
+    return {
+        "scenario": scenario_name,
+        "controller": outcome.controller,
+        "thermal": outcome.thermal,
+        "temps": result.temps,
+        "n_engagements": len(engs),
+        "engagements": engs,
+        "total_energy_j": float(sum(e["energy_j"] for e in metrics)),
+        "final_interface_k": clean_number(float(s["interface_mean_k"][-1])) if len(s["t_s"]) else None,
+        "max_interface_k": clean_number(float(np.max(s["interface_mean_k"]))) if len(s["t_s"]) else None,
+        "simulated_s": sim_t,
+        "wall_s": wall_s,
+        "real_time_factor": sim_t / wall_s if wall_s > 0 else None,
+    }

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shutil
 import tempfile
@@ -25,13 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from clutch_analysis.figures import write_figures
+from clutch_analysis.metrics import run_summary
 from clutch_core.config import ConfigError
 from clutch_plant.scenario import load_scenario, scenario_plant_params
-from clutch_sim.factory import DEFAULT_CONTROLLER, THERMAL_KINDS, make_controller, make_thermal
-from clutch_sim.simulator import DEFAULT_TEMPS, SERIES_KEYS, TEMPS_KINDS, simulate
-from clutch_analysis.metrics import engagement_metrics
+from clutch_sim.factory import DEFAULT_CONTROLLER, THERMAL_KINDS
+from clutch_sim.run import run_closed_loop
+from clutch_sim.simulator import DEFAULT_TEMPS, SERIES_KEYS, TEMPS_KINDS
 
-__all__ = ["add_parser", "run", "summary_dict", "write_csv"]
+__all__ = ["add_parser", "run", "run_summary", "write_csv"]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -51,39 +51,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help=f"temperatures the controller sees (default {DEFAULT_TEMPS}: the thermal observer's "
                         "estimate, as in the ROS graph; truth: the truth thermal model's)")
     return p
-
-
-def _clean(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, (np.floating,)):
-        return _clean(float(v))
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    return v
-
-
-def summary_dict(scenario, result, controller_name, thermal_kind, wall_s) -> dict:
-    sim_t = float(result.series["t_s"][-1]) if len(result.series["t_s"]) else 0.0
-    metrics = engagement_metrics(result.series)
-    engs = [{k: _clean(v) for k, v in e.items()} for e in metrics]
-    for e, en in zip(engs, result.energy):
-        e["energy_balance_residual_j"] = _clean(float(en["residual_j"]))
-    s = result.series
-    return {
-        "scenario": scenario.name,
-        "controller": controller_name,
-        "thermal": thermal_kind,
-        "temps": result.temps,
-        "n_engagements": len(engs),
-        "engagements": engs,
-        "total_energy_j": float(sum(e["energy_j"] for e in metrics)),
-        "final_interface_k": _clean(float(s["interface_mean_k"][-1])) if len(s["t_s"]) else None,
-        "max_interface_k": _clean(float(np.max(s["interface_mean_k"]))) if len(s["t_s"]) else None,
-        "simulated_s": sim_t,
-        "wall_s": wall_s,
-        "real_time_factor": sim_t / wall_s if wall_s > 0 else None,
-    }
 
 
 def write_csv(series, path) -> None:
@@ -136,16 +103,11 @@ def _write_outputs(out: Path, series, summary, name) -> list[Path]:
 
 def run(args) -> int:
     scenario = load_scenario(args.scenario)
-    n = scenario.load_cycles if args.engagements is None else args.engagements
-    if n < 1:
-        raise ConfigError(f"--engagements: must be >= 1 (got {n})")
     params = scenario_plant_params(scenario)
-    controller = make_controller(args.controller, scenario, params)
-    thermal, kind = make_thermal(args.thermal, params)
-    t0 = time.perf_counter()
-    result = simulate(scenario, params, controller, thermal, n, temps=args.temps)
-    wall = time.perf_counter() - t0
-    summary = summary_dict(scenario, result, args.controller, kind, wall)
+    outcome = run_closed_loop(scenario, params, args.engagements, controller=args.controller,
+                              thermal=args.thermal, temps=args.temps)
+    summary = run_summary(scenario.name, outcome)
+    result = outcome.result
     out = Path(args.out) if args.out else Path("results") / scenario.name
     _write_outputs(out, result.series, summary, scenario.name)
     if args.json:
