@@ -62,7 +62,10 @@ class FrictionParams:
     v_star_m_s: float = param("m/s", "eq. (2) sliding-speed scale v*", 1e-3, 100.0)
     f_table_temp_c: tuple[float, ...] = param("degC", "Figure 2: facing temperatures of the f(theta) table", -50.0, 600.0)
     f_table_value: tuple[float, ...] = param("-", "Figure 2: f(theta) = mu_inf at p = p0", 0.0, 1.0)
-    fade_onset_k: float = param("K", "onset of the extra fade term (diagnosis hook)", 200.0, 900.0)
+    fade_onset_k: float = param("K", "friction-fade onset: start of the extra fade term (diagnosis hook) and the "
+                                "sweep's thermal-protection threshold", 200.0, 900.0)
+    critical_temp_k: float = param("K", "critical facing temperature (the sweep's second thermal-protection "
+                                   "threshold)", 200.0, 900.0)
     fade_per_k: float = param("1/K", "extra linear fade of f above fade_onset_k (nominal 0)", 0.0, 0.05)
     mu_floor: float = param("-", "lower bound of mu (eq. (2) is kept non-negative)", 0.0, 0.2)
 
@@ -70,6 +73,8 @@ class FrictionParams:
         if len(self.f_table_temp_c) != len(self.f_table_value) or len(self.f_table_temp_c) < 2:
             raise ValueError("f_table_value: needs as many (>= 2) entries as f_table_temp_c")
         _increasing("f_table_temp_c", self.f_table_temp_c)
+        if not self.critical_temp_k > self.fade_onset_k:
+            raise ValueError("critical_temp_k: must be above fade_onset_k")
 
     @property
     def f_table_temp_k(self) -> tuple[float, ...]:

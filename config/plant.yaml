@@ -29,7 +29,8 @@ plant_node:
       # facing is then destroyed; the model is not meant to run there).
       f_table_temp_c: [100.0, 150.0, 200.0, 250.0, 275.0, 300.0, 325.0, 350.0]   # [degC] Figure 2 abscissae
       f_table_value: [0.400, 0.410, 0.405, 0.390, 0.355, 0.305, 0.255, 0.210]    # [-] Figure 2 trend, see above
-      fade_onset_k: 523.15           # [K] 250 degC: onset of the extra fade hook (Figure 2 knee)
+      fade_onset_k: 523.15           # [K] 250 degC: friction-fade onset (paper sec. 2.1, Figure 2 knee); the extra fade hook starts here and the sweep counts launches to it
+      critical_temp_k: 573.15        # [K] 300 degC: the paper's critical point of the facing (abstract, sec. 1, sec. 5); the sweep counts launches to it
       fade_per_k: 0.0                # [1/K] nominal off: fade beyond the Figure 2 table (diagnosis hook)
       mu_floor: 0.02                 # [-] model guard: eq. (2) kept positive at p -> 0 on a hot facing
 
