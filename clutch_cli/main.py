@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from clutch_cli import analyze, diagnose, generate, run, simulate, thermal
+from clutch_cli import analyze, diagnose, generate, run, simulate, sweep, thermal
 from clutch_core.errors import InputError
 
 #: subcommand -> module implementing add_parser/run (``clutch run`` loads its rclpy side only
@@ -27,6 +27,7 @@ SUBCOMMANDS = {
     "analyze": analyze,
     "diagnose": diagnose,
     "generate-measured": generate,
+    "sweep": sweep,
 }
 
 

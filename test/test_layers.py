@@ -1,7 +1,7 @@
 """The layering is a test: every arrow points down (docs/architecture.md).
 
 * the import-linter contracts of ``.importlinter`` (one-way layers core <- plant | thermal <-
-  controller <- closed loop <- analysis <- ROS <- CLI, plant and thermal independent, rclpy
+  controller <- closed loop <- analysis <- fleet <- ROS <- CLI, plant and thermal independent, rclpy
   only in the ROS layer) hold;
 * no module imports one of the project's modules inside a function (imports at the top;
   only rclpy and matplotlib may be lazy), so an import cycle cannot hide;
@@ -21,8 +21,8 @@ from importlinter import cli as importlinter_cli
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("clutch_core", "clutch_plant", "clutch_thermal", "clutch_tcu", "clutch_sim",
-            "clutch_analysis", "clutch_ros", "clutch_cli")
-BELOW_ROS = PACKAGES[:6]
+            "clutch_analysis", "clutch_fleet", "clutch_ros", "clutch_cli")
+BELOW_ROS = PACKAGES[:7]
 
 
 def _modules(packages):
