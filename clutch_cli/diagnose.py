@@ -24,6 +24,7 @@ from clutch_analysis.candidates import PARAM_PATHS
 from clutch_plant.params import default_plant_path
 from clutch_thermal.params import default_path as default_thermal_path
 from clutch_analysis.diagnose import _unit
+from clutch_fleet.fleet import expand_logs, run_fleet
 
 __all__ = ["add_parser", "run", "write_report", "extended_yaml"]
 
@@ -33,16 +34,31 @@ def add_parser(subparsers):
         "diagnose", help="compare measured data with the simulation, name the cause, extend the model",
         description="Replay measured data through the model, show where it disagrees, rank candidate "
                     "extensions on held-out engagements, write the extended parameter file.")
-    p.add_argument("data", help="measured data: a .csv file (docs/diagnose.md schema) or a rosbag2")
+    p.add_argument("data", nargs="+", metavar="LOG",
+                   help="measured data: a .csv file (docs/diagnose.md schema) or a rosbag2; several LOGs or a glob "
+                        "diagnose a fleet in parallel on Dask (one row per log in --out)")
     p.add_argument("--params", default=None, help="nominal plant parameters (default config/plant.yaml)")
     p.add_argument("--thermal-params", default=None, help="nominal thermal parameters (default config/thermal.yaml)")
     p.add_argument("--report", default=None, metavar="DIR", help="write the report here (must not exist)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="fleet mode: an existing dask scheduler, e.g. tcp://host:8786 (default: a LocalCluster)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="fleet mode: LocalCluster worker processes (default: one per core)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="fleet mode: output directory (default results/fleet): diagnoses.parquet, summary.md, causes.png")
     return p
 
 
-def run(args) -> int:
+def _fleet_mode(args) -> bool:
+    return (len(args.data) > 1 or any(ch in args.data[0] for ch in "*?[") or args.scheduler is not None
+            or args.out is not None or args.workers is not None)
 
+
+def run(args) -> int:
+    if _fleet_mode(args):
+        return run_fleet_mode(args)
+    args.data = args.data[0]
     report = Path(args.report) if args.report else None
     if report is not None and report.exists():
         raise ConfigError(f"{report}: already exists (refusing to overwrite; choose a new report directory)")
@@ -59,6 +75,27 @@ def run(args) -> int:
         if report is not None:
             print(f"report: {report}/report.md")
     return 0
+
+
+def run_fleet_mode(args) -> int:
+    """Several logs (or a glob) in parallel: one row per log, cause histogram, uncertain verdicts."""
+    if args.report is not None:
+        raise ConfigError("--report: one log only (the fleet mode writes its table to --out)")
+    logs = expand_logs(args.data)
+    out = Path(args.out) if args.out else Path("results") / "fleet"
+    results, interrupted, failed = run_fleet(logs, out, plant_path=args.params, thermal_path=args.thermal_params,
+                                             scheduler=args.scheduler, workers=args.workers)
+    if args.json:
+        print(json.dumps([{k: v for k, v in r.__dict__.items()} for r in results], indent=2, default=_jsonable))
+    else:
+        for r in results:
+            print(f"{r.verdict or 'error':15s} {r.first_cause or '-':20s} "
+                  f"{'uncertain ' if r.uncertain else ''}{r.log}" + (f"  ({r.error})" if r.error else ""))
+        print(f"wrote {out}/ (diagnoses.parquet, summary.md, causes.png, logs/)")
+    if interrupted:
+        print("interrupted: the finished logs are kept; rerun the same command to finish")
+        return 130
+    return 1 if failed else 0
 
 
 def _jsonable(o):
