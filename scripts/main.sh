@@ -7,6 +7,8 @@
 #   3. bag playback analysis (`clutch analyze`, reads only the bags)       -> results/<s>/graph/ (figures)
 #      and the summary table (per engagement: slip time, energy, interface peak truth vs observer)
 #                                                                          -> results/summary.md
+#   4. a small design of experiments on Dask (`clutch sweep config/sweeps/demo.yaml`: mass x grade x
+#      ambient, 8 cases)                          -> results/sweeps/demo/ (sweep.parquet, summary.md, maps)
 set -eu
 cd "$(dirname "$0")/.."
 export HOME="${HOME:-$PWD}" ROS_LOG_DIR="${ROS_LOG_DIR:-$PWD/.ros_log}"
@@ -22,4 +24,5 @@ for s in launch1 launch2 launch_upshift; do
   bags+=("results/$s/bag")
 done
 .venv/bin/clutch analyze "${bags[@]}" --plots results/graph --summary results/summary.md
-echo "wrote results/<scenario>/ (simulate), results/<scenario>/bag (graph), results/graph/<scenario>/ (figures from the bags), results/summary.md"
+.venv/bin/clutch sweep config/sweeps/demo.yaml --out results/sweeps/demo
+echo "wrote results/<scenario>/ (simulate), results/<scenario>/bag (graph), results/graph/<scenario>/ (figures from the bags), results/summary.md, results/sweeps/demo/ (sweep map)"
