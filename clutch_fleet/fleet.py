@@ -130,13 +130,15 @@ def run_fleet(logs, out: Path, *, plant_path=None, thermal_path=None, scheduler=
     store = ResultStore(out / "logs")
     done = {k: LogResult(**_from_json(v)) for k, v in store.load([t.key for t in tasks]).items()}
     todo = [t for t in tasks if t.key not in done]
-    out.mkdir(parents=True, exist_ok=True)
     interrupted, failed = False, ()
-    if todo:
+    if not todo:
+        out.mkdir(parents=True, exist_ok=True)
+    else:
         def on_result(task, res):
             store.save(task.key, asdict(res))
             done[task.key] = res
-        with dask_client(scheduler, workers) as client:
+        with dask_client(scheduler, workers) as client:      # a bad --scheduler: nothing written
+            out.mkdir(parents=True, exist_ok=True)
             tr = run_tasks(client, diagnose_log, todo, [f"log-{t.key}" for t in todo], on_result,
                            Progress(len(todo), "logs") if progress else None)
         interrupted, failed = tr.interrupted, tr.failed

@@ -90,14 +90,16 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, worke
     store = ResultStore(out / "cases")
     done = {k: CaseResult.from_json(v) for k, v in store.load([c.key for c in cases]).items()}
     todo = [c for c in cases if c.key not in done]
-    out.mkdir(parents=True, exist_ok=True)
     skipped = len(done)
     ran, failed, interrupted = 0, (), False
-    if todo:
+    if not todo:
+        out.mkdir(parents=True, exist_ok=True)
+    else:
         def on_result(case, res: CaseResult):
             store.save(case.key, res.as_json())
             done[case.key] = res
-        with dask_client(scheduler, workers) as client:
+        with dask_client(scheduler, workers) as client:      # a bad --scheduler: nothing written
+            out.mkdir(parents=True, exist_ok=True)
             bar = Progress(len(todo), f"{spec.settings.name}: cases") if progress else None
             tr = run_tasks(client, run_case, todo, [f"case-{c.key}" for c in todo], on_result, bar)
         ran, interrupted = tr.done, tr.interrupted

@@ -178,6 +178,15 @@ def test_a_bad_spec_field_is_one_line_exit_2_nothing_written(tmp_path, capsys, o
     assert not out.exists()
 
 
+def test_an_unreachable_scheduler_is_one_line_exit_2_nothing_written(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert clutch_main(["sweep", str(_spec(tmp_path, name="nosched")), "--out", str(out),
+                        "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "--scheduler" in err, err
+    assert not out.exists()
+
+
 def test_a_bad_combination_is_a_row_with_its_error(tmp_path):
     # each level is valid alone; together the kiss point lies beyond the stroke: that case fails alone
     factors = {"plant.actuator.stroke_m": [0.010, 0.0093], "plant.clutch.touch_offset_m": [0.0, 0.0001]}
