@@ -42,6 +42,7 @@ __all__ = [
     "ConfigError",
     "param",
     "load_section",
+    "section_key",
     "read_yaml",
     "from_mapping",
     "flat_schema",
@@ -100,13 +101,25 @@ def read_yaml(path: str | os.PathLike) -> Any:
         raise ConfigError(f"{path}: not valid YAML{where}") from None
 
 
+def section_key(doc: Any, node_name: str) -> str | None:
+    """The key of ``node_name``'s own section in a parameter file: ``/**/<node>`` (what the
+    shipped files use: it matches the node in any namespace), ``/<node>`` or ``<node>``."""
+    if isinstance(doc, Mapping):
+        for k in (f"/**/{node_name}", f"/{node_name}", node_name):
+            if isinstance(doc.get(k), Mapping):
+                return k
+    return None
+
+
 def load_section(path: str | os.PathLike, node_name: str, cls: type, *, key: str | None = None):
-    """Load ``node_name: ros__parameters: [key:]`` of ``path`` into dataclass ``cls``."""
+    """Load ``/**/<node_name>: ros__parameters: [key:]`` of ``path`` into dataclass ``cls``
+    (or the section keyed ``<node_name>:``, :func:`section_key`)."""
     path = Path(path)
     doc = read_yaml(path)
-    where = f"{node_name}.ros__parameters"
+    name = section_key(doc, node_name)
+    where = f"{name or '/**/' + node_name}.ros__parameters"
     try:
-        sec = doc[node_name]["ros__parameters"]
+        sec = doc[name]["ros__parameters"]
     except (TypeError, KeyError):
         raise ConfigError(f"{path}: {where}: missing section") from None
     if key is not None:

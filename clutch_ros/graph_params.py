@@ -13,14 +13,31 @@ from dataclasses import dataclass
 from clutch_core.config import param
 from clutch_tcu.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 
-__all__ = ["PlantGraphParams", "TcuGraphParams", "ThermalGraphParams", "GRAPH_KEY", "NODE_GRAPH_PARAMS",
-           "CONTROLLER_DEFAULT_NAME"]
+__all__ = ["RunParams", "PlantGraphParams", "TcuGraphParams", "ThermalGraphParams", "GRAPH_KEY",
+           "NODE_GRAPH_PARAMS", "CONTROLLER_DEFAULT_NAME"]
 
 #: ``graph.controller`` value that names :data:`clutch_tcu.controllers.DEFAULT_CONTROLLER`
 CONTROLLER_DEFAULT_NAME = "default"
 
 #: key of the ROS-layer block inside each node's ``ros__parameters``
 GRAPH_KEY = "graph"
+
+
+_PEERS = ("node names (relative to this node's namespace, or absolute) whose endpoints on the topic must be "
+          "matched before ")
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """What one run is (not physics): the top-level ``scenario`` and ``engagements`` of every node
+    (``/**`` of ``config/graph.yaml``; ``clutch run`` and the launch file set them with ``-p``)."""
+
+    scenario: str = param("-", "scenario name (config/scenarios) or path to a scenario YAML")
+    engagements: int = param("-", "number of load cycles; 0: the scenario's load_cycles (paper section 5: 5)",
+                             0, 1000)
+
+    def engagements_of(self, scenario) -> int:
+        return self.engagements or scenario.load_cycles
 
 
 @dataclass(frozen=True)
@@ -30,7 +47,9 @@ class PlantGraphParams:
                            "their number); -1: no pinning", -1, 1023)
     truth_thermal_model: str = param("-", "thermal model of the plant's true temperatures: full | rom | lumped")
     qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
-    wait_for_subscribers: int = param("-", "start only when the measurements topic has this many subscribers", 0, 16)
+    measurement_readers: tuple[str, ...] = param("-", "start gate: " + _PEERS + "the first measurement (readers of "
+                                                 "`measurements`)")
+    command_writers: tuple[str, ...] = param("-", "start gate: " + _PEERS + "the first measurement (writers of `commands`)")
     start_timeout_s: float = param("s", "wall time to wait for the graph before giving up", 0.0, 600.0, lo_open=True)
     start_settle_s: float = param("s", "wall time between discovery complete and the first measurement "
                                   "(lets every reader match the writers)", 0.0, 60.0)
@@ -58,6 +77,10 @@ class TcuGraphParams:
     controller: str = param("-", "controller (clutch_tcu.controllers): mmpc | baseline | mmpc_ambient | "
                             "default (= clutch_tcu.controllers.DEFAULT_CONTROLLER)")
     qos_depth: int = param("messages", "reliable KEEP_LAST depth of every published topic", 1, 100000)
+    command_readers: tuple[str, ...] = param("-", "start gate: " + _PEERS + "the TCU reads `measurements` "
+                                             "(readers of `commands`)")
+    estimate_writers: tuple[str, ...] = param("-", "start gate: " + _PEERS + "the TCU reads `measurements` "
+                                              "(writers of `observer/estimate`)")
     lockstep_timeout_s: float = param("s", "wall time the TCU waits for the observer's estimate k in lockstep",
                                       0.0, 60.0, lo_open=True)
     stale_measurement_periods: int = param("periods", "measurements older than this many control periods are "
@@ -103,6 +126,10 @@ class ThermalGraphParams:
                            "their number); -1: no pinning", -1, 1023)
     radial_every_steps: int = param("steps", "inner/outer radius temperatures are published every N steps", 1, 100000)
     diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
+    estimate_readers: tuple[str, ...] = param("-", "start gate: " + _PEERS + "the observer reads `measurements` "
+                                              "(readers of `observer/estimate`)")
+    command_writers: tuple[str, ...] = param("-", "start gate: " + _PEERS + "the observer reads `measurements` "
+                                             "(writers of `commands`)")
 
 
 NODE_GRAPH_PARAMS = {

@@ -26,13 +26,13 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from clutch_core import topics as T
-from clutch_core.config import ConfigError, config_dir
+from clutch_core.config import ConfigError
 from clutch_plant.scenario import load_scenario, scenario_plant_params
 from clutch_ros.graph_params import GRAPH_KEY, PlantGraphParams
 from clutch_ros.launcher import NodeProcess, allocate_domain, node_env
 from clutch_ros.lockstep import Poller
 from clutch_ros.node_common import batch_dds_threads, pin_process, set_process_affinity
-from clutch_ros.params import Block, load_block
+from clutch_ros.params import Block, load_block, shipped_files
 from clutch_ros.recorder import BagRecorder
 
 __all__ = ["NODES", "EXPECTED_PUBLISHERS", "node_commands", "parse_extra", "run_graph", "GraphControl",
@@ -52,25 +52,17 @@ EXPECTED_PUBLISHERS = {
 }
 
 
-def _param_files(scenario) -> dict[str, list[Path]]:
-    cdir = config_dir()
-    plant_file = Path(scenario.plant_params_file) if scenario.plant_params_file else cdir / "plant.yaml"
-    graph = cdir / "graph.yaml"
-    return {
-        "plant_node": [plant_file, graph],
-        "tcu_node": [cdir / "tcu.yaml", graph],
-        "thermal_node": [cdir / "thermal.yaml", graph],
-    }
+#: the recorder's node name: one of the plant's graph.measurement_readers in a `clutch run`
+RECORDER_NODE = "graph_recorder"
 
 
 def node_commands(scenario_arg: str, scenario, engagements: int, *, realtime: bool, controller: str | None,
                   extra: dict[str, list[str]] | None = None, recorder: bool = True) -> dict[str, list[str]]:
     """``--ros-args`` of each node (after ``python -m module``)."""
-    files = _param_files(scenario)
     out = {}
     for name, _ in NODES:
         args = []
-        for f in files[name]:
+        for f in shipped_files(name, scenario):
             args += ["--params-file", str(f)]
         args += ["-p", f"scenario:={scenario_arg}", "-p", f"engagements:={engagements}"]
         if name != "thermal_node":
@@ -78,14 +70,27 @@ def node_commands(scenario_arg: str, scenario, engagements: int, *, realtime: bo
         if name != "plant_node" and not realtime:
             # the plant is the clock source (its stamps are sim time); the others follow /clock
             args += ["-p", "use_sim_time:=true"]
-        if name == "plant_node" and recorder:
-            args += ["-p", "graph.wait_for_subscribers:=3"]
         if name == "tcu_node" and controller:
             args += ["-p", f"graph.controller:={controller}"]
         for p in (extra or {}).get(name, []):
             args += ["-p", p]
+        if name == "plant_node" and recorder:
+            args += _with_recorder(args, scenario)
         out[name] = args
     return out
+
+
+def _with_recorder(plant_args: list[str], scenario) -> list[str]:
+    """``-p graph.measurement_readers:=[...]`` with the recorder added to the plant's own list
+    (as loaded from ``plant_args``): the plant's first step then also waits for the recorder."""
+    try:
+        readers = load_block(["--ros-args", *plant_args], "plant_node", Block(GRAPH_KEY, PlantGraphParams),
+                             scenario).measurement_readers
+    except ConfigError:
+        return []           # the plant refuses its parameters itself, with its one-line error
+    if RECORDER_NODE in readers:
+        return []
+    return ["-p", f"graph.measurement_readers:=[{', '.join((*readers, RECORDER_NODE))}]"]
 
 
 def _recorder_cpu_index(plant_args: list[str]) -> int:
@@ -263,7 +268,7 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
     try:
         rclpy.init(args=["--ros-args", "--log-level", "warn"], signal_handler_options=SignalHandlerOptions.NO)
         ctx_init = True
-        node = rclpy.create_node("graph_recorder")
+        node = rclpy.create_node(RECORDER_NODE)
         depth = 1000
         # every topic but the measurements first: the plant starts stepping only when the
         # recorder subscribes to the measurements, which it does once it has discovered every

@@ -3,7 +3,10 @@
 rclpy's executor rebuilds its wait set and runs generators per callback (about 100 us of
 CPU a message here); the plant's lockstep loop and the recorder instead wait on one
 ``rcl`` wait set and take every ready message directly (about 20 us).  A SIGINT/SIGTERM
-guard condition wakes the wait, so Ctrl-C is never stuck in a wait.
+guard condition wakes the wait, so Ctrl-C is never stuck in a wait.  The node's services
+(the parameter services: ``ros2 param list/get/describe/set``, and the type description) are in
+the same wait set, so they are answered at any time, between two lockstep steps too: a
+request wakes the wait like a message, and no request costs only their places in the wait set.
 
 Lockstep protocol (docs/ros.md): the plant publishes measurement ``k`` stamped ``k*dt``
 (then ``/clock`` every ``graph.clock_every_steps`` steps, the FE step and the truth); the TCU answers with ``commands`` stamped ``k`` once it has measurement
@@ -19,20 +22,24 @@ from typing import Callable
 
 from rclpy.signals import SignalHandlerGuardCondition
 
-from clutch_ros.rclpy_private import take_message, wait_set
+from clutch_ros.rclpy_private import take_message, take_request, wait_set
 
 __all__ = ["Poller"]
 
 
 class Poller:
-    """Wait on a fixed set of subscriptions and dispatch each message to its handler."""
+    """Wait on a fixed set of subscriptions and dispatch each message to its handler; serve
+    the node's services (``services``: True = every service of the node, as an executor)."""
 
-    def __init__(self, node, subscriptions: list[tuple[object, Callable]], *, sigint: bool = True):
+    def __init__(self, node, subscriptions: list[tuple[object, Callable]], *, sigint: bool = True,
+                 services: bool = True):
         self.node = node
         self.subs = list(subscriptions)
+        self.services = list(node.services) if services else []
         self._guard = SignalHandlerGuardCondition(context=node.context) if sigint else None
-        self._ws = wait_set(node.context, len(self.subs), 1 if self._guard else 0)
+        self._ws = wait_set(node.context, len(self.subs), 1 if self._guard else 0, len(self.services))
         self.interrupted = False
+        self.requests_served = 0
 
     def take_all(self) -> int:
         """Take every message already waiting on any subscription; returns how many."""
@@ -47,12 +54,29 @@ class Poller:
             handler(msg)
             n += 1
 
+    def _serve(self, ready) -> None:
+        """Answer every waiting request of the ready services (parameter services: rclpy's
+        own callbacks, synchronous)."""
+        for srv in self.services:
+            if srv.handle.pointer not in ready:
+                continue
+            while True:
+                got = take_request(srv)
+                if got is None:
+                    break
+                request, header = got
+                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                self.requests_served += 1
+
     def spin_once(self, timeout_s: float) -> int:
-        """Wait up to ``timeout_s`` for messages, then take them from the ready subscriptions."""
+        """Wait up to ``timeout_s`` for messages (or service requests), then take the messages
+        from the ready subscriptions and answer the requests; returns the messages taken."""
         ws = self._ws
         ws.clear_entities()
         for sub, _ in self.subs:
             ws.add_subscription(sub.handle)
+        for srv in self.services:
+            ws.add_service(srv.handle)
         if self._guard is not None:
             ws.add_guard_condition(self._guard.handle)
         ws.wait(max(0, int(timeout_s * 1e9)))
@@ -61,6 +85,10 @@ class Poller:
         if not self.node.context.ok():
             self.interrupted = True
             return 0
+        if self.services:
+            ready_srv = ws.get_ready_entities("service")
+            if ready_srv:
+                self._serve(set(ready_srv))
         ready = set(ws.get_ready_entities("subscription"))
         n = 0
         for sub, handler in self.subs:

@@ -2,7 +2,7 @@
 
 ``main()`` of every node follows the Jazzy pattern (``demo_nodes_py`` talker)::
 
-    prevalidate --params-file YAML (one-line error, exit 2, before rcl parses it)
+    check every --params-file is YAML (one-line error, exit 2, before rcl parses it)
     rclpy.init(args)
     try:   node = Cls(); node.run()          # run() = rclpy.spin or the lockstep loop
     except (KeyboardInterrupt, ExternalShutdownException): pass
@@ -20,37 +20,62 @@ import tempfile
 from typing import Callable, Sequence
 
 from clutch_core.config import ConfigError
-from clutch_ros.params import prevalidate
+from clutch_plant.scenario import load_scenario
+from clutch_ros.graph_params import RunParams
+from clutch_ros.params import Block, NodeParams, check_files, shipped_files
 from clutch_ros import steptrace
 
-__all__ = ["RUN_PARAMS", "declare_run_params", "node_main", "ensure_log_dir", "batch_dds_threads", "pin_process",
+__all__ = ["declare_node_params", "node_main", "missing_peers", "gate", "gate_text", "ensure_log_dir", "batch_dds_threads", "pin_process",
            "set_process_affinity"]
 
-#: parameters of a run (not physics): set by ``clutch run`` / the launch file with ``-p``
-RUN_PARAMS = {
-    "scenario": ("string", "scenario name (config/scenarios) or path to a scenario YAML"),
-    "engagements": ("integer", "number of load cycles (paper section 5: 5)"),
-}
+def declare_node_params(node, node_name: str, argv: Sequence[str], blocks):
+    """Declare the run parameters and ``blocks`` on ``node`` (:class:`clutch_ros.params.NodeParams`:
+    shipped defaults, then ``--params-file`` and ``-p``) and refuse unknown keys.
+
+    Returns ``(scenario, engagements, [one dataclass per block])``; ``engagements`` 0 (the
+    shipped default) is the scenario's ``load_cycles``, as ``clutch run`` without ``-n``."""
+    params = NodeParams(node, node_name, argv)
+    (run,) = params.declare((Block(None, RunParams),), shipped_files(None))
+    scenario = load_scenario(run.scenario)
+    values = params.declare(blocks, shipped_files(node_name, scenario))
+    params.check_unknown()
+    return scenario, run.engagements_of(scenario), values
 
 
-def declare_run_params(node) -> tuple[str, int]:
-    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+def _node_fqn(namespace: str, name: str) -> str:
+    return f"{namespace.rstrip('/')}/{name}"
 
-    d_sc = ParameterDescriptor(description=RUN_PARAMS["scenario"][1], read_only=True, dynamic_typing=True)
-    d_n = ParameterDescriptor(description=RUN_PARAMS["engagements"][1] + " [-]", read_only=True,
-                              dynamic_typing=True, additional_constraints="range [1, 1000]")
-    d_n.integer_range = [IntegerRange(from_value=1, to_value=1000, step=1)]
-    from rclpy.exceptions import InvalidParameterValueException
-    sc = node.declare_parameter("scenario", None, d_sc).value
-    try:
-        n = node.declare_parameter("engagements", None, d_n).value
-    except InvalidParameterValueException:
-        raise ConfigError("<ros parameters>: engagements: out of range (must be 1..1000)") from None
-    if not isinstance(sc, str) or not sc:
-        raise ConfigError("<ros parameters>: scenario: missing (set -p scenario:=NAME)")
-    if isinstance(n, bool) or not isinstance(n, int):
-        raise ConfigError(f"<ros parameters>: engagements: expected an integer, got {n!r}")
-    return sc, n
+
+def missing_peers(expected: Sequence[str], namespace: str, endpoints: Sequence[tuple[str, str]],
+                  matched: int) -> list[str]:
+    """What keeps a start gate closed: the ``expected`` peers (node names relative to
+    ``namespace``, or absolute) without an endpoint among ``endpoints`` (``(namespace, name)``
+    of the other side's endpoints on the topic, from the ROS graph), or, once all are there,
+    ``"k/n matched"`` while fewer than all ``n`` of those endpoints are DDS-matched (``matched``),
+    so the named peers are matched too: a foreign reader (``ros2 topic hz``) never stands in
+    for a peer.  Empty: the gate is open."""
+    have = {_node_fqn(ns, name) for ns, name in endpoints}
+    want = [p if p.startswith("/") else _node_fqn(namespace, p) for p in expected]
+    missing = [w for w in want if w not in have]
+    if not missing and matched < len(endpoints):
+        return [f"{matched}/{len(endpoints)} matched"]
+    return missing
+
+
+def gate(node, entity, expected: Sequence[str]) -> list[str]:
+    """:func:`missing_peers` for ``entity``, a publisher (its readers) or a subscription (its
+    writers) of ``node``, on the topic it really uses (remapped, namespaced: ``topic_name``)."""
+    topic = entity.topic_name
+    if hasattr(entity, "get_subscription_count"):           # a publisher: its readers
+        infos, matched = node.get_subscriptions_info_by_topic(topic), entity.get_subscription_count()
+    else:
+        infos, matched = node.get_publishers_info_by_topic(topic), entity.get_publisher_count()
+    return missing_peers(expected, node.get_namespace(), [(i.node_namespace, i.node_name) for i in infos],
+                         matched)
+
+
+def gate_text(entity, kind: str, missing: Sequence[str]) -> str:
+    return f"{entity.topic_name} {kind}: " + (", ".join(missing) if missing else "ok")
 
 
 def batch_dds_threads(prefixes: tuple[str, ...] = ("dds.ev",)) -> int:
@@ -117,11 +142,11 @@ def ensure_log_dir() -> None:
         os.environ["ROS_LOG_DIR"] = os.path.join(home, ".ros", "log")
 
 
-def node_main(node_name: str, make_node: Callable[[], object], prevalidate_blocks, argv: Sequence[str] | None = None) -> int:
+def node_main(node_name: str, make_node: Callable[[], object], argv: Sequence[str] | None = None) -> int:
     """Run one node; returns the exit code (2 = refused to start: bad parameters)."""
     argv = list(sys.argv if argv is None else argv)
     try:
-        prevalidate(argv, node_name, prevalidate_blocks, run_keys=RUN_PARAMS)
+        check_files(argv)
     except ConfigError as exc:
         print(f"{node_name}: error: {exc}", file=sys.stderr, flush=True)
         return 2

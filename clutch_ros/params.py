@@ -1,33 +1,48 @@
 """ROS 2 parameters declared from the frozen dataclass schemas (``clutch_core.config``).
 
-A node's own YAML section (``<node>: ros__parameters:``, given with ``--params-file``) is
-what rcl loads as parameter overrides.  Every leaf of the node's dataclasses is declared
-with a :class:`ParameterDescriptor` built from :func:`clutch_core.config.flat_schema`
-(description, unit, range; read-only), and the values read back are turned into the frozen
-dataclass by :func:`clutch_core.config.from_mapping` - the same validator the CLI uses -
-so a bad value gives the same one-line :class:`ConfigError` naming the file and the field.
+Where a node's values come from, later layers winning key by key (as in rcl):
 
-Before ``rclpy.init`` the node validates its ``--params-file`` files with
-:func:`prevalidate` (missing file, not YAML, wrong type, out of range, missing or unknown
-key), because rcl's own message for those is a multi-line error.
+1. the shipped files (``config/``, installed under ``share/clutch_tcu/config``; the one home of
+   every value): the node's own file (``plant.yaml``, or the scenario's ``plant_params_file``;
+   ``tcu.yaml``; ``thermal.yaml``) and ``graph.yaml``, sections ``/**/<node>:`` and ``/**:`` -
+   these are the declared defaults, so a node started without arguments runs its defaults;
+2. every ``--params-file`` in order, the sections that match the node's fully qualified
+   name as rcl matches them (``/**``, ``/**/plant_node``, ``/car1/plant_node``,
+   ``plant_node`` only in the root namespace; nested or flat dotted keys, as launch_ros
+   writes them);
+3. the ``-p NAME:=VALUE`` overrides.
+
+Every leaf of the node's dataclasses is declared with that default and a
+:class:`ParameterDescriptor` built from :func:`clutch_core.config.flat_schema` (description
+starting with ``[unit]``, the range, read-only: every value is read once at start), and the
+values read back are turned into the frozen dataclass by
+:func:`clutch_core.config.from_mapping` - the same validator the CLI uses - so a bad value
+gives a one-line :class:`ConfigError` naming the layer that set it and the field.  A key of any
+layer that the node does not declare (``use_sim_time`` is declared by rclpy) is refused as
+unknown.  Before ``rclpy.init`` the node only checks that each ``--params-file`` is readable
+YAML (:func:`check_files`): rcl's own message for that is a multi-line error.
 """
 
 from __future__ import annotations
 
 import array
 import math
+import re
 import typing
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
-from clutch_core.config import ConfigError, flat_schema, flatten, from_mapping, read_yaml, unflatten
+from clutch_core.config import ConfigError, config_dir, flat_schema, flatten, from_mapping, read_yaml, unflatten
 from clutch_ros.rclpy_private import parameter_override
 
-__all__ = ["Block", "params_files", "param_overrides", "load_block", "prevalidate", "declare_blocks", "type_of"]
+__all__ = ["Block", "Layers", "NodeParams", "params_files", "param_overrides", "check_files", "shipped_files",
+           "load_block", "declare_blocks", "type_of", "descriptor_for", "section_matches"]
 
 _DBL_MAX = 1.7976931348623157e308
+#: the placeholder source handed to from_mapping; replaced by the layer that set the key
+_SRC = "\x00src"
 
 
 class Block(typing.NamedTuple):
@@ -35,8 +50,6 @@ class Block(typing.NamedTuple):
 
     key: str | None
     cls: type
-    #: top-level keys that belong to other blocks (skipped when key is None)
-    exclude: tuple[str, ...] = ()
 
 
 def _ros_options(argv: Sequence[str], names: tuple[str, ...]) -> list[tuple[str, str]]:
@@ -77,68 +90,95 @@ def param_overrides(argv: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def load_block(argv: Sequence[str], node_name: str, block: Block):
-    """The dataclass of ``block`` as the node started with ``argv`` loads it: the node's
-    section of every ``--params-file`` in order, then the ``-p`` overrides (later values
-    win, as in rcl), validated by :func:`clutch_core.config.from_mapping` (one-line
-    :class:`ConfigError`).  For what the launcher needs of a node's parameters before the
-    node runs (``clutch run``'s recorder follows ``graph.cpu_index`` of ``plant_node``)."""
-    if block.key is None:
-        raise ValueError("load_block: a keyed block (e.g. Block('graph', ...)) is needed")
-    prefix = f"{block.key}."
-    files = params_files(argv)
-    source = " + ".join(str(f) for f in files) or "<ros parameters>"      # as the node names it
-    flat: dict[str, Any] = {}
-    for path in files:
-        sec = _section(path, node_name)
-        if sec is not None and block.key in sec:
-            flat.update(flatten(sec[block.key], prefix) if isinstance(sec[block.key], Mapping)
-                        else {block.key: sec[block.key]})
-    flat.update({k: v for k, v in param_overrides(argv).items() if k.startswith(prefix)})
-    if not flat:
-        raise ConfigError(f"{source}: {node_name}.ros__parameters.{block.key}: missing section")
-    nested = unflatten(flat)
-    return from_mapping(block.cls, nested.get(block.key), path=source, prefix=prefix)
+def section_matches(key: str, fqn: str) -> bool:
+    """Does a params-file section ``key`` apply to the node ``fqn`` (``/ns/name``)?  As rcl:
+    ``/**`` any namespaces, ``*`` one name token, a relative ``name`` only at the root."""
+    if not key.startswith("/"):
+        key = "/" + key
+    pattern = re.escape(key).replace(r"/\*\*", "(/[^/]+)*").replace(r"\*", "[^/]+")
+    return re.fullmatch(pattern, fqn) is not None
 
 
-def _section(path: Path, node_name: str) -> Mapping | None:
+def file_params(path: Path, fqn: str) -> dict[str, Any]:
+    """The flat parameters (dotted keys) that the file ``path`` gives the node ``fqn``."""
     doc = read_yaml(path)
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{path}: expected a mapping of node names")
-    for name in (node_name, "/" + node_name, "/**"):
-        sec = doc.get(name)
-        if isinstance(sec, Mapping) and isinstance(sec.get("ros__parameters"), Mapping):
-            return sec["ros__parameters"]
-    return None
+    out: dict[str, Any] = {}
+    for key, sec in doc.items():
+        if isinstance(key, str) and isinstance(sec, Mapping) and section_matches(key, fqn):
+            params = sec.get("ros__parameters")
+            if isinstance(params, Mapping):
+                out.update(flatten(params))
+    return out
 
 
-def prevalidate(argv: Sequence[str], node_name: str, blocks: Iterable[Block],
-                run_keys: Iterable[str] = ()) -> None:
-    """Check every ``--params-file`` of ``argv`` that has a section for ``node_name``.
-
-    Each block present in a file is validated in full (missing keys included); a block a
-    file does not mention is left to another file.  Raises :class:`ConfigError`.
-    """
-    blocks = list(blocks)
-    run_keys = set(run_keys)
+def check_files(argv: Sequence[str]) -> None:
+    """Every ``--params-file`` exists and is a YAML mapping (before ``rclpy.init``)."""
     for path in params_files(argv):
-        sec = _section(path, node_name)
-        if sec is None:
-            continue
-        known = set(run_keys)
-        for b in blocks:
-            if b.key is not None:
-                known.add(b.key)
-                if b.key in sec:
-                    from_mapping(b.cls, sec[b.key], path=str(path), prefix=f"{b.key}.")
-            else:
-                sub = {k: v for k, v in sec.items() if k not in b.exclude and k not in run_keys}
-                if sub:
-                    from_mapping(b.cls, sub, path=str(path), prefix="")
-                known.update(sub)
-        unknown = sorted(set(sec) - known)
-        if unknown:
-            raise ConfigError(f"{path}: {node_name}.ros__parameters.{unknown[0]}: unknown key (misspelled?)")
+        file_params(path, "/")
+
+
+def shipped_files(node_name: str, scenario=None) -> list[Path]:
+    """The shipped parameter files of a node (its defaults): its own file, then ``graph.yaml``.
+    ``node_name`` None: ``graph.yaml`` alone (the run parameters of ``/**``)."""
+    cdir = config_dir()
+    own = {"plant_node": (Path(scenario.plant_params_file) if scenario is not None and scenario.plant_params_file
+                          else cdir / "plant.yaml"),
+           "tcu_node": cdir / "tcu.yaml", "thermal_node": cdir / "thermal.yaml"}
+    return ([own[node_name]] if node_name else []) + [cdir / "graph.yaml"]
+
+
+class Layers:
+    """Ordered ``(source, flat parameters)`` layers; later layers win key by key."""
+
+    def __init__(self, layers: Iterable[tuple[str, Mapping[str, Any]]] = ()):
+        self.layers = [(src, dict(flat)) for src, flat in layers]
+
+    @classmethod
+    def of(cls, files: Iterable[Path], fqn: str, cli: Mapping[str, Any] | None = None) -> "Layers":
+        layers = [(str(f), file_params(Path(f), fqn)) for f in files]
+        if cli:
+            layers.append(("-p", dict(cli)))
+        return cls(layers)
+
+    def merged(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for _, flat in self.layers:
+            out.update(flat)
+        return out
+
+    def source_of(self, key: str) -> str:
+        for src, flat in reversed(self.layers):
+            if key in flat:
+                return src
+        return " + ".join(src for src, _ in self.layers if src != "-p") or "<ros parameters>"
+
+    def rebased(self, exc: ConfigError) -> ConfigError:
+        """``exc`` of a :func:`from_mapping` on :data:`_SRC`, with the layer of its key as source."""
+        msg = str(exc)
+        if not msg.startswith(_SRC + ": "):
+            return exc
+        rest = msg[len(_SRC) + 2:]
+        key = re.split(r"[:\[]", rest, maxsplit=1)[0]
+        return ConfigError(f"{self.source_of(key)}: {rest}")
+
+
+def load_block(argv: Sequence[str], node_name: str, block: Block, scenario=None):
+    """The dataclass of ``block`` as the node ``node_name`` (root namespace) started with ``argv``
+    loads it: the shipped files, every ``--params-file`` in order, then ``-p``; validated by
+    :func:`clutch_core.config.from_mapping` (one-line :class:`ConfigError`).  For what the
+    launcher needs of a node's parameters before the node runs (``clutch run``'s recorder
+    follows ``graph.cpu_index`` of ``plant_node``)."""
+    fqn = "/" + node_name
+    layers = Layers.of([*shipped_files(node_name, scenario), *params_files(argv)], fqn, param_overrides(argv))
+    prefix = f"{block.key}." if block.key else ""
+    flat = {k[len(prefix):]: v for k, v in layers.merged().items() if k.startswith(prefix) and k in
+            flat_schema(block.cls, prefix)}
+    try:
+        return from_mapping(block.cls, unflatten(flat), path=_SRC, prefix=prefix)
+    except ConfigError as exc:
+        raise layers.rebased(exc) from None
 
 
 def type_of(tp: Any):
@@ -157,23 +197,30 @@ def type_of(tp: Any):
     raise TypeError(f"no ROS parameter type for {tp!r}")
 
 
+def _range_text(spec: Mapping[str, Any]) -> str:
+    lo, hi = spec.get("lo"), spec.get("hi")
+    if lo is None and hi is None:
+        return ""
+    lb = "(" if spec.get("lo_open") else "["
+    rb = ")" if spec.get("hi_open") else "]"
+    return f"{lb}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}{rb}"
+
+
 def descriptor_for(name: str, spec: Mapping[str, Any]):
-    """ParameterDescriptor (description, unit and range in the constraints, read-only)."""
+    """ParameterDescriptor: description ``[unit] meaning``, the range (also in the
+    constraints text), read-only (every value is read once, at start)."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
     tp = spec["type"]
     lo, hi = spec.get("lo"), spec.get("hi")
     unit = spec.get("unit", "")
-    rng = ""
-    if lo is not None or hi is not None:
-        lb = "(" if spec.get("lo_open") else "["
-        rb = ")" if spec.get("hi_open") else "]"
-        rng = f"{lb}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}{rb}"
+    rng = _range_text(spec)
     d = ParameterDescriptor(
         name=name,
         type=int(type_of(tp).value),
-        description=f"{spec.get('description', '')} [{unit}]",
-        additional_constraints=f"range {rng} {unit}".strip() if rng else f"unit {unit}",
+        description=f"[{unit}] {spec.get('description', '')}",
+        additional_constraints=(f"range {rng} {unit}; " if rng else "")
+        + "read-only: read once at start (set it with --params-file or -p and restart the node)",
         read_only=True,
         dynamic_typing=True,  # YAML 1450 (int) for a float field is accepted; from_mapping converts
     )
@@ -194,27 +241,71 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def declare_blocks(node, blocks: Iterable[Block], source: str) -> list[Any]:
-    """Declare every leaf of each block's dataclass on ``node``; return the dataclasses.
+def _default_value(tp: Any, value: Any) -> Any:
+    """A shipped value as the declared default: ints of a float field as floats (so that
+    ``ros2 param get`` shows the schema's type); anything odd is left for from_mapping."""
+    if value is None:
+        return None
+    if tp is float and type(value) is int:
+        return float(value)
+    if typing.get_origin(tp) is tuple and isinstance(value, list):
+        elem = typing.get_args(tp)[0]
+        if elem is float and all(type(v) in (int, float) for v in value):
+            return [float(v) for v in value]
+        return list(value)
+    return value
 
-    ``source`` names where the values came from (the params file) in error messages.
-    """
-    from rclpy.exceptions import InvalidParameterValueException
+
+def declare_blocks(node, blocks: Iterable[Block], layers: Layers, defaults: Mapping[str, Any]) -> list[Any]:
+    """Declare every leaf of each block's dataclass on ``node`` with its shipped default
+    (``defaults``, flat) and descriptor; return the dataclasses of the values rcl gave the node.
+    ``layers`` names the source of a bad value in the one-line :class:`ConfigError`."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
     out = []
     for b in blocks:
         prefix = f"{b.key}." if b.key else ""
-        schema = flat_schema(b.cls, prefix)
         values: dict[str, Any] = {}
-        for name, spec in schema.items():
+        for name, spec in flat_schema(b.cls, prefix).items():
             desc = descriptor_for(name, spec)
             try:
-                p = node.declare_parameter(name, None, desc)
-            except InvalidParameterValueException:
+                p = node.declare_parameter(name, _default_value(spec["type"], defaults.get(name)), desc)
+            except (InvalidParameterValueException, InvalidParameterTypeException):
                 v = parameter_override(node, name)
-                raise ConfigError(f"{source}: {name}: {_plain(v)!r} out of range "
-                                  f"({desc.additional_constraints})") from None
+                v = defaults.get(name) if v is None else v
+                raise ConfigError(f"{layers.source_of(name)}: {name}: {_plain(v)!r} out of range "
+                                  f"({desc.additional_constraints.split(';')[0]})") from None
             if p.value is not None:
                 values[name[len(prefix):]] = _plain(p.value)
-        out.append(from_mapping(b.cls, unflatten(values), path=source, prefix=prefix))
+        try:
+            out.append(from_mapping(b.cls, unflatten(values), path=_SRC, prefix=prefix))
+        except ConfigError as exc:
+            raise layers.rebased(exc) from None
     return out
+
+
+class NodeParams:
+    """The parameters of one running node: its shipped defaults, then what rcl was given.
+
+    ``argv``: the node's command line (``--params-file``, ``-p``); the sections that apply are
+    those matching the node's fully qualified name, as rcl matches them."""
+
+    def __init__(self, node, node_name: str, argv: Sequence[str]):
+        self.node = node
+        self.node_name = node_name
+        self.fqn = node.get_fully_qualified_name()
+        self.user = Layers.of(params_files(argv), self.fqn, param_overrides(argv))
+        self.layers = Layers(self.user.layers)
+
+    def declare(self, blocks: Iterable[Block], files: Sequence[Path]) -> list[Any]:
+        """Declare ``blocks`` with the shipped ``files`` (sections of this node's kind) as defaults."""
+        shipped = Layers.of(files, "/" + self.node_name)
+        self.layers = Layers([*shipped.layers, *self.layers.layers])
+        return declare_blocks(self.node, blocks, self.layers, shipped.merged())
+
+    def check_unknown(self) -> None:
+        """Refuse a key of any layer that the node did not declare (misspelled, or another node's)."""
+        for src, flat in self.layers.layers:
+            for key in flat:
+                if not self.node.has_parameter(key):
+                    raise ConfigError(f"{src}: {key}: unknown key (misspelled?)")

@@ -35,15 +35,15 @@ from clutch_ros import msgs as M
 from clutch_ros import steptrace as TR
 from clutch_core import topics as T
 from clutch_ros.graph_params import PlantGraphParams
-from clutch_ros.node_common import declare_run_params, node_main
-from clutch_ros.params import Block, declare_blocks, params_files
-from clutch_plant.scenario import load_scenario
+from clutch_ros.node_common import declare_node_params, gate, gate_text, node_main
+from clutch_ros.params import Block
+
 from clutch_sim.factory import make_thermal
 from clutch_sim.loop import ClosedLoop
 from clutch_ros.lockstep import Poller
 
 NODE_NAME = "plant_node"
-BLOCKS = (Block(None, PlantParams, exclude=("graph",)), Block("graph", PlantGraphParams))
+BLOCKS = (Block(None, PlantParams), Block("graph", PlantGraphParams))
 
 
 def _percentile(values, q):
@@ -58,11 +58,8 @@ class PlantNode(Node):
     def __init__(self, argv=None):
         super().__init__(NODE_NAME)
 
-        files = params_files(sys.argv if argv is None else argv)
-        source = " + ".join(str(f) for f in files) or "<ros parameters>"
-        scenario_name, engagements = declare_run_params(self)
-        self.params, self.graph = declare_blocks(self, BLOCKS, source)
-        self.scenario = load_scenario(scenario_name)
+        self.scenario, engagements, (self.params, self.graph) = declare_node_params(
+            self, NODE_NAME, sys.argv if argv is None else argv, BLOCKS)
         thermal, kind = make_thermal(self.graph.truth_thermal_model, self.params)
         self.core = ClosedLoop(self.scenario, self.params, thermal, engagements)
         self.thermal_kind = kind
@@ -160,22 +157,28 @@ class PlantNode(Node):
 
     # -- loops -----------------------------------------------------------------------------
     def _wait_for_graph(self, poller) -> bool:
+        """Start gate: the named peers' endpoints on the topics this node really uses
+        (``graph.measurement_readers`` on ``measurements``, ``graph.command_writers`` on
+        ``commands``, remapped and namespaced) are in the graph and DDS-matched.  The TCU and
+        the observer read ``measurements`` only once their own peers are matched, so an open
+        gate means every first message of the run reaches its reader."""
         g = self.graph
         deadline = time.monotonic() + g.start_timeout_s
 
-        def ready():
-            return (self.count_subscribers(T.MEASUREMENTS) >= g.wait_for_subscribers
-                    and self.count_publishers(T.COMMANDS) >= 1)
-        while not ready():
+        def missing():
+            return (gate(self, self.pub_meas, g.measurement_readers), gate(self, self.sub_cmd, g.command_writers))
+        while any(m := missing()):
             if time.monotonic() > deadline:
-                self.get_logger().error(f"graph not complete after {g.start_timeout_s:g} s "
-                                        f"(measurements subscribers {self.count_subscribers(T.MEASUREMENTS)}"
-                                        f"/{g.wait_for_subscribers}, command publishers "
-                                        f"{self.count_publishers(T.COMMANDS)}/1)")
+                self.get_logger().error(f"graph not complete after {g.start_timeout_s:g} s (waiting for "
+                                        f"{gate_text(self.pub_meas, 'readers', m[0])}; "
+                                        f"{gate_text(self.sub_cmd, 'writers', m[1])})")
                 return False
             poller.spin_once(0.05)
             if poller.interrupted:
                 return False
+        self.get_logger().info(f"graph complete: {self.pub_meas.topic_name} readers "
+                               f"{', '.join(g.measurement_readers)}, {self.sub_cmd.topic_name} writers "
+                               f"{', '.join(g.command_writers)} matched")
         end = time.monotonic() + g.start_settle_s
         while time.monotonic() < end and not poller.interrupted:
             poller.spin_once(min(0.05, end - time.monotonic()))
@@ -284,7 +287,7 @@ class PlantNode(Node):
 
 def main(argv=None) -> int:
     argv = sys.argv if argv is None else argv
-    return node_main(NODE_NAME, lambda: PlantNode(argv), BLOCKS, argv)
+    return node_main(NODE_NAME, lambda: PlantNode(argv), argv)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,9 @@ rclpy (Jazzy, the PyPI wheels of ``requirements.txt``) gives no public way to do
   the ready messages itself, about 5x less CPU per message than an executor;
 * :func:`take_message` - the C subscription handle's ``take_message`` (what the executor
   calls), for that poller;
+* :func:`take_request` - the C service handle's ``service_take_request`` (what the executor
+  calls), so that poller serves the node's parameter services between lockstep steps (the
+  response goes back through the public ``Service.send_response``);
 * :func:`parameter_override` - ``Node._parameter_overrides``, the value rcl loaded for a
   parameter whose declaration rclpy refused (out of range), so the one-line error can name
   the offending value (:func:`clutch_ros.params.declare_blocks`).
@@ -20,20 +23,32 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["wait_set", "take_message", "parameter_override"]
+__all__ = ["wait_set", "take_message", "take_request", "parameter_override"]
 
 
-def wait_set(context, n_subscriptions: int, n_guard_conditions: int):
-    """A C ``WaitSet`` for ``n_subscriptions`` subscriptions and ``n_guard_conditions`` guard
-    conditions (no timers, clients, services or events) on ``context`` (an rclpy Context).
+def wait_set(context, n_subscriptions: int, n_guard_conditions: int, n_services: int = 0):
+    """A C ``WaitSet`` for ``n_subscriptions`` subscriptions, ``n_guard_conditions`` guard
+    conditions and ``n_services`` services (no timers, clients or events) on ``context`` (an
+    rclpy Context).
 
     Used: ``clear_entities()``, ``add_subscription(sub.handle)``,
-    ``add_guard_condition(gc.handle)``, ``wait(timeout_ns)`` and
-    ``get_ready_entities("subscription" | "guard_condition")`` (a list of handle pointers).
+    ``add_guard_condition(gc.handle)``, ``add_service(srv.handle)``, ``wait(timeout_ns)`` and
+    ``get_ready_entities("subscription" | "guard_condition" | "service")`` (a list of handle
+    pointers).
     """
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-    return _rclpy.WaitSet(n_subscriptions, n_guard_conditions, 0, 0, 0, 0, context.handle)
+    return _rclpy.WaitSet(n_subscriptions, n_guard_conditions, 0, 0, n_services, 0, context.handle)
+
+
+def take_request(srv) -> tuple[Any, Any] | None:
+    """Take one waiting request from rclpy Service ``srv``: ``(request, header)`` for
+    ``srv.send_response(response, header)``, or None if there is none."""
+    with srv.handle:
+        got = srv.handle.service_take_request(srv.srv_type.Request)
+    if got is None or got[1] is None:
+        return None
+    return got
 
 
 def take_message(sub) -> Any | None:

@@ -37,31 +37,28 @@ from rclpy.node import Node
 
 from clutch_core import topics as T
 from clutch_core.interface import ClutchTemps
-from clutch_plant.scenario import load_scenario, scenario_plant_params
+from clutch_plant.scenario import scenario_plant_params
 from clutch_ros import msgs as M
 from clutch_ros import steptrace as TR
 from clutch_ros.graph_params import TcuGraphParams
 from clutch_ros.lockstep import spin_fast
-from clutch_ros.node_common import declare_run_params, node_main
-from clutch_ros.params import Block, declare_blocks, params_files
+from clutch_ros.node_common import declare_node_params, gate, node_main
+from clutch_ros.params import Block
 from clutch_sim.cores import period_ns
 from clutch_sim.factory import make_controller
 from clutch_tcu.supervisor import CommandOut, DiagnosticOut, LogOut, TcuCore, TcuSupervisor, TimingOut
 from clutch_tcu.tcu_params import TcuParams
 
 NODE_NAME = "tcu_node"
-BLOCKS = (Block(None, TcuParams, exclude=("graph",)), Block("graph", TcuGraphParams))
+BLOCKS = (Block(None, TcuParams), Block("graph", TcuGraphParams))
 
 
 class TcuNode(Node):
     def __init__(self, argv=None):
         super().__init__(NODE_NAME)
 
-        files = params_files(sys.argv if argv is None else argv)
-        source = " + ".join(str(f) for f in files) or "<ros parameters>"
-        scenario_name, engagements = declare_run_params(self)
-        self.tcu_params, self.graph = declare_blocks(self, BLOCKS, source)
-        self.scenario = load_scenario(scenario_name)
+        self.scenario, engagements, (self.tcu_params, self.graph) = declare_node_params(
+            self, NODE_NAME, sys.argv if argv is None else argv, BLOCKS)
         self.plant_params = scenario_plant_params(self.scenario)
         self.controller = make_controller(self.graph.controller, self.scenario, self.plant_params,
                                               self.tcu_params)
@@ -75,9 +72,10 @@ class TcuNode(Node):
         self.pub_cmd = self.create_publisher(M.JointState, T.COMMANDS, qos)
         self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
         self.pub_timing = self.create_publisher(M.DiagnosticArray, T.TIMING, qos)
-        # raw subscriptions: the CDR bytes are decoded by clutch_ros.cdr (same values)
-        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos,
-                                                 raw=True)
+        # raw subscriptions: the CDR bytes are decoded by clutch_ros.cdr (same values).  The
+        # measurements one only once the start gate is open (_open_gate)
+        self._sub_qos = sub_qos
+        self.sub_meas = None
         self.sub_est = self.create_subscription(M.JointState, T.OBSERVER_ESTIMATE, self.on_estimate, sub_qos,
                                                 raw=True)
         # wall-clock (steady) ticks, served by spin_fast: the control period in real time,
@@ -87,7 +85,24 @@ class TcuNode(Node):
         else:
             self.tick_period_s = min(g.lockstep_tick_max_s, g.lockstep_timeout_s / g.lockstep_ticks_per_timeout)
             self.on_tick = self.on_lockstep_timer
-        self.get_logger().info(f"TCU ready ({g.controller}): waiting for measurements")
+        self.get_logger().info(f"TCU started ({g.controller}): waiting for its peers")
+
+    def _open_gate(self) -> bool:
+        """Start gate (once): the commands readers ``graph.command_readers`` and the estimate
+        writers ``graph.estimate_writers`` matched, on the topics the node really uses; only then
+        does the TCU read ``measurements`` - and only then does the plant's gate count it - so
+        neither command 0 nor estimate 0 can be published before its reader is matched."""
+        if self.sub_meas is not None:
+            return True
+        g = self.graph
+        if gate(self, self.pub_cmd, g.command_readers) or gate(self, self.sub_est, g.estimate_writers):
+            return False
+        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, self._sub_qos,
+                                                 raw=True)
+        self.get_logger().info(f"TCU ready ({g.controller}): {self.pub_cmd.topic_name} readers "
+                               f"{', '.join(g.command_readers)} and {self.sub_est.topic_name} writers "
+                               f"{', '.join(g.estimate_writers)} matched: waiting for measurements")
+        return True
 
     # -- outputs of the supervisor -> messages / log lines ---------------------------------
     def _emit(self, out) -> None:
@@ -120,10 +135,14 @@ class TcuNode(Node):
         self.sup.on_estimate(ns, ClutchTemps(interface_k, cushion_k))
 
     def on_lockstep_timer(self) -> None:
+        if not self._open_gate():
+            return
         self.sup.on_lockstep_tick(time.monotonic(), self.sub_est.get_publisher_count(),
                                   self.pub_cmd.get_subscription_count())
 
     def on_period(self) -> None:
+        if not self._open_gate():
+            return
         self.sup.on_period(self.sub_est.get_publisher_count(), self.pub_cmd.get_subscription_count())
 
     def run(self) -> int:
@@ -133,7 +152,7 @@ class TcuNode(Node):
 
 def main(argv=None) -> int:
     argv = sys.argv if argv is None else argv
-    return node_main(NODE_NAME, lambda: TcuNode(argv), BLOCKS, argv)
+    return node_main(NODE_NAME, lambda: TcuNode(argv), argv)
 
 
 if __name__ == "__main__":

@@ -31,28 +31,25 @@ from clutch_ros import msgs as M
 from clutch_ros import steptrace as TR
 from clutch_core import topics as T
 from clutch_ros.graph_params import ThermalGraphParams
-from clutch_ros.node_common import declare_run_params, node_main
-from clutch_ros.params import Block, declare_blocks, params_files
+from clutch_ros.node_common import declare_node_params, gate, node_main
+from clutch_ros.params import Block
 from clutch_thermal.params import ThermalParams
-from clutch_plant.scenario import load_scenario, scenario_plant_params
+from clutch_plant.scenario import scenario_plant_params
 from clutch_thermal import make_model
 from clutch_sim.loop import ThermalObserver, period_ns
 from clutch_ros.lockstep import spin_fast
 from clutch_plant.params import facing_radii
 
 NODE_NAME = "thermal_node"
-BLOCKS = (Block(None, ThermalParams, exclude=("graph",)), Block("graph", ThermalGraphParams))
+BLOCKS = (Block(None, ThermalParams), Block("graph", ThermalGraphParams))
 
 
 class ThermalNode(Node):
     def __init__(self, argv=None):
         super().__init__(NODE_NAME)
 
-        files = params_files(sys.argv if argv is None else argv)
-        source = " + ".join(str(f) for f in files) or "<ros parameters>"
-        scenario_name, self.engagements = declare_run_params(self)
-        self.thermal_params, self.graph = declare_blocks(self, BLOCKS, source)
-        self.scenario = load_scenario(scenario_name)
+        self.scenario, self.engagements, (self.thermal_params, self.graph) = declare_node_params(
+            self, NODE_NAME, sys.argv if argv is None else argv, BLOCKS)
         self.plant_params = scenario_plant_params(self.scenario)
         rom = make_model("rom", facing_radii(self.plant_params), self.thermal_params)
         self.core = ThermalObserver(rom, self.plant_params)
@@ -67,11 +64,12 @@ class ThermalNode(Node):
         self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
         # raw subscriptions: the CDR bytes are decoded by clutch_ros.cdr (same values)
         self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command, sub_qos, raw=True)
-        self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, sub_qos,
-                                                 raw=True)
+        self._sub_qos = sub_qos
+        self.sub_meas = None            # once the start gate is open (on_tick)
+        self._gate_open = False
         self.joined = False
         self._matched = False
-        self.get_logger().info("observer ready: waiting for measurements")
+        self.get_logger().info("observer started: waiting for its peers")
 
     def on_tick(self) -> None:
         """Say once when the estimates have readers (TCU + recorder): a restart has rejoined.
@@ -81,6 +79,19 @@ class ThermalNode(Node):
         if self.joined and self.sub_meas is not None:
             self.destroy_subscription(self.sub_meas)
             self.sub_meas = None
+        if not self._gate_open:
+            # start gate: the estimate readers graph.estimate_readers and the commands writers
+            # graph.command_writers matched (the topics as remapped); only then does the observer
+            # read measurements (and count for the plant's gate), so estimate 0 reaches the TCU
+            g = self.graph
+            if gate(self, self.pub_est, g.estimate_readers) or gate(self, self.sub_cmd, g.command_writers):
+                return
+            self._gate_open = True
+            if not self.joined:
+                self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement,
+                                                         self._sub_qos, raw=True)
+            self.get_logger().info(f"observer ready: {self.pub_est.topic_name} readers {', '.join(g.estimate_readers)}"
+                                   f" and {self.sub_cmd.topic_name} writers {', '.join(g.command_writers)} matched")
         if not self._matched:
             # every estimate topic has its readers: observer/estimate the TCU and the
             # recorder, the Temperature topics the recorder
@@ -146,7 +157,7 @@ class ThermalNode(Node):
 
 def main(argv=None) -> int:
     argv = sys.argv if argv is None else argv
-    return node_main(NODE_NAME, lambda: ThermalNode(argv), BLOCKS, argv)
+    return node_main(NODE_NAME, lambda: ThermalNode(argv), argv)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@
 #   driveline.final_drive_ratio (-> J_eq), the scenario's engine speed reference
 #   (omega during slip and at lock-up) and slip time (road work), road grade.
 # The flux per contact pair is Q / n_pairs / A: clutch.r_inner_m, r_outer_m, n_pairs.
-plant_node:
+/**/plant_node:
   ros__parameters:
     sim:
       substep_s: 0.005               # [s] plant sub-step; implicit midpoint rule, shuffle mode ~2.7 Hz, disc mode ~9 Hz

@@ -3,7 +3,7 @@
 # inertias, control period) are NOT repeated here: the controller reads config/plant.yaml.
 # Weights are tolerances: each cost term is (error / tolerance)^2 (1e6 = practically off).
 # Tuning rationale and measured effect: docs/mpc.md.
-tcu_node:
+/**/tcu_node:
   ros__parameters:
     horizon: 20                    # [-] 20 x 10 ms = 0.2 s, issue #4 asks >= 20 at 10 ms
     osqp:

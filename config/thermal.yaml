@@ -2,7 +2,7 @@
 # Paper: "Simulation of engagement control in automotive dry-clutch and temperature field
 # analysis through finite element model" (../shared/paper/), section 4 and Table 1.
 # The facing radii are NOT here: they are the plant's (config/plant.yaml, one definition).
-thermal_node:
+/**/thermal_node:
   ros__parameters:
     dt_s: 0.01               # [s] = 10 ms control period (docs/architecture.md "Rates"); CN converged at 10-40 ms, docs/thermal.md
     restart_jump_w_m2: 50000.0  # [W/m^2] ~10 % of a launch peak flux per pair (docs/thermal.md): a larger jump restarts CN
