@@ -211,7 +211,7 @@ def _bad_graph_yaml(tmp, node, field, value):
 
     from clutch_core.config import read_yaml
     doc = read_yaml(G.REPO / "config" / "graph.yaml")
-    doc[node]["ros__parameters"]["graph"][field] = value
+    doc[f"/**/{node}"]["ros__parameters"]["graph"][field] = value
     p = tmp / "graph.yaml"
     p.write_text(yaml.safe_dump(doc))
     return p

@@ -19,9 +19,9 @@ from clutch_core import topics
 from clutch_sim import cores, loop
 from clutch_tcu.supervisor import TcuCore
 from clutch_tcu.tcu_params import load_tcu_params
-from clutch_ros.graph_params import NODE_GRAPH_PARAMS, TcuGraphParams
+from clutch_ros.graph_params import NODE_GRAPH_PARAMS, PlantGraphParams, TcuGraphParams
 from clutch_ros.launcher import allocate_domain, node_env
-from clutch_ros.params import Block, params_files, prevalidate
+from clutch_ros.params import Block, Layers, check_files, load_block, params_files, section_matches
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GRAPH_YAML = os.path.join(REPO, "config", "graph.yaml")
@@ -185,68 +185,132 @@ def test_params_files_are_taken_from_the_ros_args_only():
     ("lockstep_timeout_s", "fast", "graph.lockstep_timeout_s: expected a number"),   # wrong type
     ("controller", "pid", "graph.controller: unknown controller"),        # cross-field check
 ])
-def test_prevalidate_rejects_a_bad_graph_file_with_one_line(tmp_path, field, value, where):
+def test_a_bad_value_of_a_params_file_is_one_line_naming_that_file(tmp_path, field, value, where):
     import yaml
 
-    from clutch_core.config import read_yaml
-
-    doc = read_yaml(GRAPH_YAML)
-    doc["tcu_node"]["ros__parameters"]["graph"][field] = value
     bad = tmp_path / "graph.yaml"
-    bad.write_text(yaml.safe_dump(doc))
+    bad.write_text(yaml.safe_dump({"/**/tcu_node": {"ros__parameters": {"graph": {field: value}}}}))
     with pytest.raises(ConfigError) as ei:
-        prevalidate(["x", "--ros-args", "--params-file", str(bad)], "tcu_node", (Block("graph", TcuGraphParams),))
+        load_block(["x", "--ros-args", "--params-file", str(bad)], "tcu_node", Block("graph", TcuGraphParams))
     msg = str(ei.value)
-    assert "\n" not in msg and str(bad) in msg and where in msg
+    assert "\n" not in msg and msg.startswith(f"{bad}: ") and where in msg
 
 
-def test_prevalidate_names_a_missing_file_and_an_unknown_key(tmp_path):
-    blocks = (Block("graph", TcuGraphParams),)
+def test_check_files_names_a_missing_or_non_yaml_file(tmp_path):
     missing = tmp_path / "nope.yaml"
     with pytest.raises(ConfigError, match=f"{missing}: file not found"):
-        prevalidate(["x", "--ros-args", "--params-file", str(missing)], "tcu_node", blocks)
+        check_files(["x", "--ros-args", "--params-file", str(missing)])
     odd = tmp_path / "odd.yaml"
-    odd.write_text("tcu_node:\n  ros__parameters:\n    grpah: {}\n")
-    with pytest.raises(ConfigError, match="tcu_node.ros__parameters.grpah: unknown key"):
-        prevalidate(["x", "--ros-args", "--params-file", str(odd)], "tcu_node", blocks)
+    odd.write_text("- a list\n")
+    with pytest.raises(ConfigError, match="expected a mapping of node names"):
+        check_files(["x", "--ros-args", "--params-file", str(odd)])
 
 
-def test_node_declares_every_schema_leaf_with_description_and_range(tmp_path):
+@pytest.mark.parametrize("key, fqn, hit", [
+    ("/**", "/car1/plant_node", True), ("/**/plant_node", "/plant_node", True),
+    ("/**/plant_node", "/a/b/plant_node", True), ("/**/plant_node", "/tcu_node", False),
+    ("plant_node", "/plant_node", True), ("plant_node", "/car1/plant_node", False),
+    ("/car1/plant_node", "/car1/plant_node", True), ("/*/plant_node", "/car1/plant_node", True),
+    ("/*/plant_node", "/plant_node", False),
+])
+def test_section_names_match_the_node_as_rcl_matches_them(key, fqn, hit):
+    assert section_matches(key, fqn) is hit
+
+
+def test_layers_later_files_and_p_override_single_keys_and_name_their_source(tmp_path):
+    """A second params file that sets one key, flat dotted keys as launch_ros writes them,
+    and -p: each overrides its key only; an error names the layer that set the bad value."""
+    one = tmp_path / "one.yaml"
+    one.write_text("/**:\n  ros__parameters:\n    graph.cpu_index: -1\n    graph.realtime: true\n")
+    argv = ["--ros-args", "--params-file", str(one), "-p", "graph.qos_depth:=10"]
+    g = load_block(argv, "plant_node", Block("graph", PlantGraphParams))
+    assert g == dataclasses.replace(_graph("plant_node"), cpu_index=-1, realtime=True, qos_depth=10)
+    with pytest.raises(ConfigError, match=r"^-p: graph.qos_depth: 0 out of range"):
+        load_block(argv + ["-p", "graph.qos_depth:=0"], "plant_node", Block("graph", PlantGraphParams))
+    layers = Layers.of([GRAPH_YAML, one], "/car1/plant_node", {"graph.qos_depth": 3})
+    assert layers.source_of("graph.realtime") == str(one) and layers.source_of("graph.qos_depth") == "-p"
+    assert layers.source_of("graph.finish_timeout_s") == GRAPH_YAML      # /**/plant_node of the shipped file
+
+
+def _node_params(argv, name="tcu_node"):
+    """The TCU's parameters declared as the node declares them (run parameters, TcuParams, graph)."""
+    import rclpy
+
+    from clutch_ros.node_common import declare_node_params
+    from clutch_ros.tcu_node import BLOCKS
+
+    rclpy.init(args=argv)
+    node = rclpy.create_node(name)
+    try:
+        _, _, (_, g) = declare_node_params(node, name, argv, BLOCKS)
+        return node, (g,)
+    except Exception:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        raise
+
+
+def test_node_declares_every_schema_leaf_with_its_shipped_default_unit_range_and_read_only():
     import rclpy
     from rclpy.parameter import Parameter
 
-    from clutch_ros.params import declare_blocks
-
-    rclpy.init(args=["--ros-args", "--params-file", GRAPH_YAML])
+    node, (g,) = _node_params(["--ros-args"])           # no params file: the shipped defaults
     try:
-        node = rclpy.create_node("tcu_node")
-        (g,) = declare_blocks(node, (Block("graph", TcuGraphParams),), GRAPH_YAML)
         assert g == _graph("tcu_node")
         d = node.describe_parameter("graph.stale_measurement_periods")
-        assert d.read_only and "control periods" in d.description
+        assert d.read_only and d.description.startswith("[periods] ") and "control periods" in d.description
         assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (1, 5)
         d = node.describe_parameter("graph.fallback_facing_temp_k")
-        assert "[K]" in d.description and d.floating_point_range[0].to_value == 1000.0
+        assert d.description.startswith("[K] ") and d.floating_point_range[0].to_value == 1000.0
         assert node.get_parameter("graph.controller").type_ == Parameter.Type.STRING
-        node.destroy_node()
+        assert node.get_parameter("graph.lockstep_timeout_s").type_ == Parameter.Type.DOUBLE
+        res = node.set_parameters([Parameter("graph.qos_depth", value=5)])[0]
+        assert not res.successful and "read-only" in res.reason
     finally:
+        node.destroy_node()
         rclpy.try_shutdown()
 
 
-def test_node_override_out_of_range_is_a_one_line_config_error():
+def test_node_refuses_an_out_of_range_override_and_an_unknown_key_but_accepts_use_sim_time(tmp_path):
     import rclpy
 
-    from clutch_ros.params import declare_blocks
-
-    rclpy.init(args=["--ros-args", "--params-file", GRAPH_YAML, "-p", "graph.stale_measurement_periods:=9"])
+    with pytest.raises(ConfigError, match=r"^-p: graph.stale_measurement_periods: 9 out of range"):
+        _node_params(["--ros-args", "-p", "graph.stale_measurement_periods:=9"])
+    odd = tmp_path / "odd.yaml"
+    odd.write_text("/**/tcu_node:\n  ros__parameters:\n    grpah: {qos_depth: 3}\n")
+    with pytest.raises(ConfigError, match=f"^{odd}: grpah.qos_depth: unknown key"):
+        _node_params(["--ros-args", "--params-file", str(odd)])
+    node, (g,) = _node_params(["--ros-args", "-r", "__ns:=/car1", "-p", "use_sim_time:=true",
+                               "-p", "graph.qos_depth:=7"])
     try:
-        node = rclpy.create_node("tcu_node")
-        with pytest.raises(ConfigError, match=r"graph.stale_measurement_periods: 9 out of range"):
-            declare_blocks(node, (Block("graph", TcuGraphParams),), "<ros parameters>")
-        node.destroy_node()
+        assert g.qos_depth == 7 and node.get_parameter("use_sim_time").value is True
     finally:
+        node.destroy_node()
         rclpy.try_shutdown()
 
+
+@pytest.mark.parametrize("ns, expected, endpoints, matched, missing", [
+    ("/", ["tcu_node", "thermal_node"], [("/", "tcu_node"), ("/", "thermal_node")], 2, []),
+    # a foreign reader (ros2 topic hz) is no peer: the observer is still missing
+    ("/", ["tcu_node", "thermal_node"], [("/", "tcu_node"), ("/", "_ros2cli_123")], 2, ["/thermal_node"]),
+    # every peer discovered, one endpoint not DDS-matched yet
+    ("/", ["tcu_node"], [("/", "tcu_node"), ("/", "_ros2cli_123")], 1, ["1/2 matched"]),
+    # peers are named relative to the node's own namespace (or absolute)
+    ("/car1", ["tcu_node"], [("/", "tcu_node")], 1, ["/car1/tcu_node"]),
+    ("/car1", ["tcu_node", "/other/rec"], [("/car1", "tcu_node"), ("/other", "rec")], 2, []),
+])
+def test_the_start_gate_waits_for_the_named_peers_matched_not_for_a_count(ns, expected, endpoints, matched, missing):
+    from clutch_ros.node_common import missing_peers
+    assert missing_peers(expected, ns, endpoints, matched) == missing
+
+
+def test_clutch_run_adds_its_recorder_to_the_plants_named_measurement_readers():
+    from clutch_ros.graph_run import RECORDER_NODE, node_commands
+
+    sc = load_scenario("launch1")
+    args = node_commands("launch1", sc, 1, realtime=False, controller=None)["plant_node"]
+    g = load_block(["--ros-args", *args], "plant_node", Block("graph", PlantGraphParams))
+    assert g.measurement_readers == (*_graph("plant_node").measurement_readers, RECORDER_NODE)
 
 
 def test_load_block_reads_the_params_files_then_the_p_overrides_like_the_node():
