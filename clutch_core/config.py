@@ -89,12 +89,13 @@ def read_text(path: str | os.PathLike) -> str:
             from None
 
 
-def read_yaml(path: str | os.PathLike) -> Any:
+def read_yaml(path: str | os.PathLike, loader: type = yaml.SafeLoader) -> Any:
     """The YAML document of ``path``; a missing, unreadable or malformed file is a one-line
-    :class:`ConfigError` (the one place config files are parsed)."""
+    :class:`ConfigError` (the one place config files are parsed).  ``loader``: a
+    ``yaml.SafeLoader`` subclass (the ROS layer's adds the tuples launch_ros writes)."""
     text = read_text(path)
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""

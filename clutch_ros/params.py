@@ -99,9 +99,17 @@ def section_matches(key: str, fqn: str) -> bool:
     return re.fullmatch(pattern, fqn) is not None
 
 
+class _ParamsLoader(yaml.SafeLoader):
+    """Safe YAML plus ``!!python/tuple``, which launch_ros writes for a list parameter
+    (``yaml.dump`` of its tuples) and rcl's parser reads as a plain sequence."""
+
+
+_ParamsLoader.add_constructor("tag:yaml.org,2002:python/tuple", lambda loader, node: loader.construct_sequence(node))
+
+
 def file_params(path: Path, fqn: str) -> dict[str, Any]:
     """The flat parameters (dotted keys) that the file ``path`` gives the node ``fqn``."""
-    doc = read_yaml(path)
+    doc = read_yaml(path, _ParamsLoader)
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{path}: expected a mapping of node names")
     out: dict[str, Any] = {}
