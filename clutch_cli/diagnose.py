@@ -114,7 +114,8 @@ def summary(res) -> str:
 def extended_yaml(nominal_text: str, node: str, values: dict[str, tuple[float, float, str]], source: str) -> str:
     """Nominal YAML text with ``values`` (dotted path -> (value, std, unit)) replaced in place.
 
-    Lines are matched by their indentation path under ``node: ros__parameters:``; the
+    Lines are matched by their indentation path under ``/**/node: ros__parameters:`` (or
+    ``node:``); the
     comment becomes ``# [unit] fitted by clutch diagnose from SOURCE: +- std (1 sigma), nominal V``.
     """
     lines = nominal_text.splitlines()
@@ -137,10 +138,9 @@ def extended_yaml(nominal_text: str, node: str, values: dict[str, tuple[float, f
             stack.append((indent, key))
             out.append(ln)
             continue
-        dotted = ".".join(path)
-        prefix = f"{node}.ros__parameters."
-        if dotted.startswith(prefix) and dotted[len(prefix):] in values:
-            name = dotted[len(prefix):]
+        name = ".".join(path[2:])
+        # the node's section as clutch_core.config.section_key finds it (/**/node, /node or node)
+        if path[0] in (f"/**/{node}", f"/{node}", node) and path[1:2] == ["ros__parameters"] and name in values:
             v, sd, unit = values[name]
             out.append(f"{' ' * indent}{key}: {v!r}   # [{unit}] fitted by clutch diagnose from {source}: "
                        f"+- {sd:.3g} (1 sigma), nominal {value_part}")
