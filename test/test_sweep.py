@@ -112,7 +112,8 @@ def _simulate_cases(tmp, cases) -> list[dict]:
     argvs, outs = [], []
     for mass, grade in cases:
         plant = yaml.safe_load((config_dir() / "plant.yaml").read_text())
-        plant["plant_node"]["ros__parameters"]["vehicle"]["mass_kg"] = mass
+        section = next(k for k in plant if k.rsplit("/", 1)[-1] == "plant_node")   # "/**/plant_node"
+        plant[section]["ros__parameters"]["vehicle"]["mass_kg"] = mass
         sc = yaml.safe_load((config_dir() / "scenarios" / "launch1.yaml").read_text())
         sc["scenario"]["ros__parameters"]["road_grade_rad"] = grade
         sc["scenario"]["ros__parameters"]["plant_params_file"] = f"plant_{mass}_{grade}.yaml"
