@@ -101,7 +101,12 @@ def read_bag(path) -> BagData:
         conns = [c for c in reader.connections]
         for conn, _t, raw in reader.messages(connections=conns):
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            msg = store.deserialize_cdr(raw, conn.msgtype)
+            try:
+                msg = store.deserialize_cdr(raw, conn.msgtype)
+            except Exception:  # noqa: BLE001 - one undecodable message (a foreign writer's): skipped, counted
+                key = f"{conn.topic} (undecodable)"
+                counts[key] = counts.get(key, 0) + 1
+                continue
             if conn.topic == T.PARAMETERS:
                 params = yaml.safe_load(msg.data)
             elif conn.topic in (T.DIAGNOSTICS, T.TIMING):

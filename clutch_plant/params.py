@@ -236,6 +236,23 @@ def load_plant_params(path=None) -> PlantParams:
     return load_section(default_plant_path() if path is None else path, "plant_node", PlantParams)
 
 
+@dataclass(frozen=True)
+class InputLimits:
+    """The physical range of the plant's inputs (and of what a TCU measures of them)."""
+
+    stroke_m: float          # bearing position / command in [0, stroke]
+    torque_min_nm: float     # engine torque in [min of the drag curve, max of the full-load curve]
+    torque_max_nm: float
+    n_gears: int             # gear 0 (neutral) .. n_gears
+
+
+def input_limits(plant_params: PlantParams) -> InputLimits:
+    """The limits of ``plant_params`` (the one definition: the plant nodes' input checks)."""
+    e = plant_params.engine
+    return InputLimits(float(plant_params.actuator.stroke_m), float(min(e.curve_drag_torque_nm)),
+                       float(max(e.curve_max_torque_nm)), plant_params.n_gears)
+
+
 def facing_radii(plant_params: PlantParams) -> FacingRadii:
     """The facing radii of ``plant_params`` as the thermal models take them (the one definition)."""
     clutch = plant_params.clutch

@@ -199,6 +199,7 @@ class Plant:
         self.k = d.shaft_stiffness_nm_rad
         self.c = d.shaft_damping_nm_s_rad
         self.ratios = tuple(params.gear_ratio(g) for g in range(params.n_gears + 1))
+        self._gears = frozenset(range(params.n_gears + 1))
         self.t_sync = d.sync_torque_nm
         self.open_capacity = d.shift_open_capacity_nm
         self.vehicle = v
@@ -298,9 +299,18 @@ class Plant:
         return a
 
     def step(self, cmd: PlantCommand, temps: ClutchTemps, dt_s: float) -> PlantOutput:
-        """Advance ``dt_s`` (one sub-step) under the TCU command."""
-        # actuator: first-order position servo with rate and stroke limits
+        """Advance ``dt_s`` (one sub-step) under the TCU command.
+
+        ValueError for a command the plant cannot take: a non-finite actuator position or
+        engine torque, a gear that is not one of ``0..n_gears`` (out-of-range positions and
+        torques are physics: the servo's stroke and the engine's torque limits clamp them).
+        """
         y_cmd = cmd.actuator_pos_cmd_m
+        req = cmd.engine_torque_cmd_nm
+        if y_cmd - y_cmd != 0.0 or req - req != 0.0 or cmd.gear not in self._gears:    # NaN / inf
+            raise ValueError(f"Plant.step: invalid command {cmd} (actuator position and engine torque must be "
+                             f"finite, gear one of 0..{len(self.ratios) - 1})")
+        # actuator: first-order position servo with rate and stroke limits
         y_cmd = 0.0 if y_cmd < 0.0 else (self.stroke if y_cmd > self.stroke else y_cmd)
         dy = (y_cmd - self.y) * self._alpha(self.act_tau, dt_s)
         lim = self.act_rate * dt_s
@@ -312,7 +322,6 @@ class Plant:
         else:
             tmax = _interp(self.curve_w, self.curve_max, self.we)
             tmin = _interp(self.curve_w, self.curve_drag, self.we)
-            req = cmd.engine_torque_cmd_nm
             req = tmin if req < tmin else (tmax if req > tmax else req)
             te = self.te + (req - self.te) * self._alpha(self.eng_tau, dt_s)
             self.te = tmin if te < tmin else (tmax if te > tmax else te)

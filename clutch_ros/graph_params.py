@@ -44,6 +44,10 @@ class PlantGraphParams:
     diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
     finish_timeout_s: float = param("s", "wall time to wait for every subscriber to acknowledge the last step",
                                     0.0, 600.0)
+    input_range_margin: float = param("-", "input checks: fraction of each physical range (stroke, engine torque) "
+                                      "a value may lie beyond it before the message is rejected", 0.0, 1.0)
+    stamp_window_s: float = param("s", "input checks: how far a message may be stamped ahead of the node's "
+                                  "reference (docs/ros.md, input validation)", 0.0, 10.0)
 
     def _validate(self) -> None:
         if self.truth_thermal_model not in ("full", "rom", "lumped"):
@@ -84,6 +88,10 @@ class TcuGraphParams:
                                        "this", 1e-4, 10.0)
     lockstep_ticks_per_timeout: int = param("-", "lockstep: at least this many ticks per lockstep_timeout_s",
                                             1, 1000)
+    input_range_margin: float = param("-", "input checks: fraction of each physical range (stroke, engine torque) "
+                                      "a value may lie beyond it before the message is rejected", 0.0, 1.0)
+    stamp_window_s: float = param("s", "input checks: how far a message may be stamped ahead of the node's "
+                                  "reference (docs/ros.md, input validation)", 0.0, 10.0)
 
     def __post_init__(self) -> None:
         # 'default': the project's one default controller (clutch_tcu.controllers.DEFAULT_CONTROLLER)
@@ -103,6 +111,10 @@ class ThermalGraphParams:
                            "their number); -1: no pinning", -1, 1023)
     radial_every_steps: int = param("steps", "inner/outer radius temperatures are published every N steps", 1, 100000)
     diagnostics_every_steps: int = param("steps", "diagnostics period in control periods", 1, 100000)
+    input_range_margin: float = param("-", "input checks: fraction of each physical range (stroke, engine torque) "
+                                      "a value may lie beyond it before the message is rejected", 0.0, 1.0)
+    stamp_window_s: float = param("s", "input checks: how far a message may be stamped ahead of the node's "
+                                  "reference (docs/ros.md, input validation)", 0.0, 10.0)
 
 
 NODE_GRAPH_PARAMS = {

@@ -19,7 +19,7 @@ from typing import Callable
 
 from rclpy.signals import SignalHandlerGuardCondition
 
-from clutch_ros.rclpy_private import take_message, wait_set
+from clutch_ros.rclpy_private import take_message, take_serialized_with_publisher, wait_set
 
 __all__ = ["Poller"]
 
@@ -40,6 +40,14 @@ class Poller:
 
     def _take(self, sub, handler) -> int:
         n = 0
+        if getattr(handler, "wants_publisher", False):
+            # a raw subscription whose handler checks the writer: handler(bytes, gid)
+            while True:
+                got = take_serialized_with_publisher(sub)
+                if got is None:
+                    return n
+                handler(*got)
+                n += 1
         while True:
             msg = take_message(sub)
             if msg is None:

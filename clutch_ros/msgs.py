@@ -11,6 +11,7 @@ degrees Celsius by its definition: ``temp_c = temp_k - 273.15`` at this boundary
 from __future__ import annotations
 
 import math
+import struct
 
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration  # noqa: F401  (re-exported for the nodes)
@@ -22,6 +23,7 @@ from sensor_msgs.msg import JointState, Temperature
 
 from clutch_core.interface import PlantOutput, TcuCommand, TcuMeasurement, ThermalState
 from clutch_ros import cdr
+from clutch_ros.validate import Rejected, check_gear, joint_rows
 from clutch_core import topics
 from clutch_core.units import KELVIN_OFFSET
 
@@ -122,20 +124,24 @@ def measurement_from_msg(msg: JointState) -> TcuMeasurement:
 
 def measurement_from_cdr(data: bytes) -> tuple[int, TcuMeasurement]:
     """Raw subscription: CDR bytes -> (stamp_ns, measurement), the same values as
-    :func:`measurement_from_msg` of the decoded message."""
-    ns, names, pos, vel, eff = cdr.parse_joint_state(data)
-    i = _name_index(names, topics.MEASUREMENT_ROWS)
+    :func:`measurement_from_msg` of the decoded message.
+
+    The raw decoders raise :class:`clutch_ros.validate.Rejected` (never another error) for
+    bytes that are not CDR, arrays not one entry per row, missing or unknown rows, or a
+    gear that is not a whole number; the values are checked by the node (``validate``)."""
+    ns, i, pos, vel, eff = _parse(data, topics.MEASUREMENT_ROWS)
     return ns, TcuMeasurement(t_s=ns * 1e-9, omega_engine_rad_s=vel[i["engine"]],
                               omega_clutch_rad_s=vel[i["clutch_disc"]], actuator_pos_m=pos[i["actuator"]],
-                              engine_torque_nm=eff[i["engine"]], gear=int(round(pos[i["gearbox"]])))
+                              engine_torque_nm=eff[i["engine"]], gear=check_gear(pos[i["gearbox"]]))
 
 
-def _name_index(names, expected) -> dict[str, int]:
-    idx = {n: i for i, n in enumerate(names)}
-    for r in expected:
-        if r not in idx:
-            raise ValueError(f"JointState lacks row {r!r}")
-    return idx
+def _parse(data: bytes, expected):
+    """CDR JointState -> (stamp_ns, row index, position, velocity, effort), rows checked."""
+    try:
+        ns, names, pos, vel, eff = cdr.parse_joint_state(data)
+    except (struct.error, IndexError, ValueError) as exc:       # truncated / not CDR / not UTF-8
+        raise Rejected("bad_shape", f"not a CDR JointState ({exc})") from None
+    return ns, joint_rows(names, (pos, vel, eff), expected), pos, vel, eff
 
 
 # -- truth ----------------------------------------------------------------------------------
@@ -180,10 +186,9 @@ def command_from_msg(msg: JointState) -> tuple[int, float, float, int, float, fl
 
 def command_from_cdr(data: bytes) -> tuple[int, float, float, int, float, float]:
     """Raw subscription: CDR bytes -> the tuple of :func:`command_from_msg`."""
-    ns, names, pos, vel, eff = cdr.parse_joint_state(data)
-    i = _name_index(names, topics.COMMAND_ROWS)
-    return (ns, pos[i["actuator"]], eff[i["engine"]], int(round(pos[i["gearbox"]])), eff[i["clutch"]],
-            vel[i["clutch"]])
+    ns, i, pos, vel, eff = _parse(data, topics.COMMAND_ROWS)
+    return (ns, pos[i["actuator"]], eff[i["engine"]], check_gear(pos[i["gearbox"]], name="gear command"),
+            eff[i["clutch"]], vel[i["clutch"]])
 
 
 def estimate_msg(state: ThermalState, stamp_ns_: int, raw: bool = False):
@@ -195,9 +200,13 @@ def estimate_msg(state: ThermalState, stamp_ns_: int, raw: bool = False):
 
 def estimate_from_cdr(data: bytes) -> tuple[int, float, float]:
     """Raw subscription: ``observer/estimate`` CDR -> (stamp_ns, interface [K], cushion [K])."""
-    ns, names, pos, _, _ = cdr.parse_joint_state(data)
-    i = _name_index(names, topics.ESTIMATE_ROWS)
+    ns, i, pos, _, _ = _parse(data, topics.ESTIMATE_ROWS)
     return ns, pos[i["interface_mean_k"]], pos[i["cushion_mean_k"]]
+
+
+def publishers(node, topic: str) -> list[tuple[str, bytes]]:
+    """(node name, DDS gid) of every writer of ``topic`` (the input checks' publisher lookup)."""
+    return [(i.node_name, bytes(i.endpoint_gid)) for i in node.get_publishers_info_by_topic(topic)]
 
 
 # -- temperatures ---------------------------------------------------------------------------

@@ -29,10 +29,11 @@ import yaml
 from rclpy.node import Node
 
 from clutch_core.config import to_mapping
-from clutch_plant.params import PlantParams
+from clutch_plant.params import PlantParams, input_limits
 from clutch_core.interface import PlantCommand
 from clutch_ros import msgs as M
 from clutch_ros import steptrace as TR
+from clutch_ros import validate as V
 from clutch_core import topics as T
 from clutch_ros.graph_params import PlantGraphParams
 from clutch_ros.node_common import declare_run_params, node_main
@@ -43,6 +44,7 @@ from clutch_sim.loop import ClosedLoop
 from clutch_ros.lockstep import Poller
 
 NODE_NAME = "plant_node"
+TCU_NODE = "tcu_node"           # the one writer of `commands` the plant obeys
 BLOCKS = (Block(None, PlantParams, exclude=("graph",)), Block("graph", PlantGraphParams))
 
 
@@ -79,6 +81,12 @@ class PlantNode(Node):
         self.pub_params = self.create_publisher(M.String, T.PARAMETERS, M.latched_qos())
         self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command,
                                                 M.subscriber_qos(g.qos_depth), raw=True)
+        # input checks (clutch_ros.validate): physical limits, stamps, the TCU's writer only
+        self.limits = input_limits(self.params)
+        self.inputs = V.InputCounter()
+        self.cmd_stamps = V.StampGate(0)
+        self.stamp_window_ns = int(round(g.stamp_window_s * 1e9)) if g.realtime else 0
+        self.cmd_publishers = V.PublisherGate(TCU_NODE, lambda: M.publishers(self, T.COMMANDS))
         self._cmd = PlantCommand(0.0, 0.0, self.scenario.launch.gear)   # before any command: clutch open
         self._cmd_stamp = -1
         self.missed_deadlines = 0
@@ -90,11 +98,23 @@ class PlantNode(Node):
         self.wait_s: list[float] = []
 
     # -- callbacks -------------------------------------------------------------------------
-    def on_command(self, data: bytes) -> None:
-        stamp, y_cmd, te_cmd, gear, _, _ = M.command_from_cdr(data)      # raw subscription
+    @V.with_publisher
+    def on_command(self, data: bytes, gid: bytes | None = None) -> None:
+        """Command k, checked before use (clutch_ros.validate): a bad one is counted, never applied."""
+        g = self.graph
+        try:
+            stamp, y_cmd, te_cmd, gear, _, _ = M.command_from_cdr(data)      # raw subscription
+            gear = V.check_command(y_cmd, te_cmd, gear, self.limits, g.input_range_margin)
+            trusted = self.cmd_publishers.trusted(gid)
+            # the plant knows its step k: nothing stamped after t_k (real time: + the window)
+            self.cmd_stamps.check(stamp, gid, trusted, self.core.stamp_ns(), self.stamp_window_ns)
+            if not trusted:
+                raise V.Rejected("foreign_publisher", f"writer of node {self.cmd_publishers.foreign_nodes[gid]!r}")
+        except V.Rejected as exc:
+            self.inputs.reject(exc, T.COMMANDS)
+            return
+        self.cmd_stamps.accept(stamp, gid)
         TR.event("p_cmd", stamp // self.core.dt_ns)
-        if stamp < self._cmd_stamp:
-            return  # an old command (e.g. from a restarted TCU's backlog)
         if stamp < self.core.stamp_ns():
             self.late_commands += 1     # came after the plant stepped without it (a missed deadline)
         self._cmd_stamp = stamp
@@ -138,6 +158,13 @@ class PlantNode(Node):
                 "tcu_absent": self.tcu_absent,
                 "mode": "realtime" if self.graph.realtime else "lockstep"}
         self.pub_diag.publish(M.diagnostics_msg(ns, NODE_NAME, level, message, vals))
+
+    def publish_inputs(self) -> None:
+        """The input checks' status (``plant_node/inputs``): rejected messages per kind."""
+        c = self.inputs
+        self.pub_diag.publish(M.diagnostics_msg(self.core.stamp_ns(), f"{NODE_NAME}/inputs", c.level(),
+                                                c.message(self.cmd_publishers.foreign_nodes.values()),
+                                                {"step": self.core.k} | c.values()))
 
     def publish_timing(self) -> None:
         """Wall-clock figures over the last 1000 steps (over the whole run at the end)."""
@@ -211,6 +238,8 @@ class PlantNode(Node):
                                      "finished" if core.done else
                                      ("running" if not self.tcu_absent else "TCU absent: holding last command"))
             self.publish_timing()
+            if self.inputs.report_due() or core.done:
+                self.publish_inputs()
 
     def run(self) -> int:
 
@@ -229,9 +258,12 @@ class PlantNode(Node):
                 late = self.late_commands
                 self._finish()
                 poller.take_all()           # the last command may come after the last step
-                if self.late_commands != late:
+                if self.late_commands != late or self.inputs.report_due():
                     self.publish_diagnostics("ok", "finished")
+                    self.publish_inputs()
                     self._finish()
+                self.get_logger().info(f"finished: {self.inputs.total} input message(s) rejected "
+                                       f"({self.inputs.summary()})")
             return 0
         finally:
             poller.destroy()

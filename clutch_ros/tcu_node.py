@@ -37,9 +37,11 @@ from rclpy.node import Node
 
 from clutch_core import topics as T
 from clutch_core.interface import ClutchTemps
+from clutch_plant.params import input_limits
 from clutch_plant.scenario import load_scenario, scenario_plant_params
 from clutch_ros import msgs as M
 from clutch_ros import steptrace as TR
+from clutch_ros import validate as V
 from clutch_ros.graph_params import TcuGraphParams
 from clutch_ros.lockstep import spin_fast
 from clutch_ros.node_common import declare_run_params, node_main
@@ -70,6 +72,15 @@ class TcuNode(Node):
         self.sup = TcuSupervisor(self.core, self.graph, self.dt_ns, self.graph.controller, self._emit, TR.event)
 
         g = self.graph
+        # input checks (clutch_ros.validate): the plant's limits, stamps, the expected writers
+        self.limits = input_limits(self.plant_params)
+        self.inputs = V.InputCounter()
+        window_ns = int(round(g.stamp_window_s * 1e9))
+        self.meas_stamps = V.StampGate(window_ns)
+        self.est_stamps = V.StampGate(window_ns)
+        self.meas_publishers = V.PublisherGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS))
+        self.est_publishers = V.PublisherGate("thermal_node", lambda: M.publishers(self, T.OBSERVER_ESTIMATE))
+        self._inputs_final = False
         qos = M.publisher_qos(g.qos_depth)
         sub_qos = M.subscriber_qos(g.qos_depth)
         self.pub_cmd = self.create_publisher(M.JointState, T.COMMANDS, qos)
@@ -111,20 +122,61 @@ class TcuNode(Node):
                 log.info(out.text)
 
     # -- inputs -> supervisor events -------------------------------------------------------
-    def on_measurement(self, data: bytes) -> None:
-        ns, meas = M.measurement_from_cdr(data)
+    # every message is checked before use (clutch_ros.validate): a bad one is counted, never used
+    @V.with_publisher
+    def on_measurement(self, data: bytes, gid: bytes | None = None) -> None:
+        try:
+            ns, meas = M.measurement_from_cdr(data)
+            V.check_measurement(meas, self.limits, self.graph.input_range_margin)
+            trusted = self.meas_publishers.trusted(gid)
+            self.meas_stamps.check(ns, gid, trusted)
+            if not trusted:
+                raise V.Rejected("foreign_publisher", f"writer of node {self.meas_publishers.foreign_nodes[gid]!r}")
+        except V.Rejected as exc:
+            self.inputs.reject(exc, T.MEASUREMENTS)
+            return
+        self.meas_stamps.accept(ns, gid)
         self.sup.on_measurement(ns, meas, time.monotonic())
 
-    def on_estimate(self, data: bytes) -> None:
-        ns, interface_k, cushion_k = M.estimate_from_cdr(data)
+    @V.with_publisher
+    def on_estimate(self, data: bytes, gid: bytes | None = None) -> None:
+        try:
+            ns, interface_k, cushion_k = M.estimate_from_cdr(data)
+            V.check_estimate(interface_k, cushion_k)
+            trusted = self.est_publishers.trusted(gid)
+            # estimate k+1 comes with (or before) measurement k+1: a window after the last measurement
+            self.est_stamps.check(ns, gid, trusted, self.meas_stamps.last_ns)
+            if not trusted:
+                raise V.Rejected("foreign_publisher", f"writer of node {self.est_publishers.foreign_nodes[gid]!r}")
+        except V.Rejected as exc:
+            self.inputs.reject(exc, T.OBSERVER_ESTIMATE)
+            return
+        self.est_stamps.accept(ns, gid)
         self.sup.on_estimate(ns, ClutchTemps(interface_k, cushion_k))
+
+    def _report_inputs(self) -> None:
+        """On the wall-clock tick: the input checks' status (``tcu_node/inputs``) when the counts
+        changed, and once at the end with the final log line."""
+        c = self.inputs
+        final = self.sup.finished and not self._inputs_final
+        if not (c.report_due() or final):
+            return
+        k = max(self.sup.last_k, 0)
+        foreign = [*self.meas_publishers.foreign_nodes.values(), *self.est_publishers.foreign_nodes.values()]
+        self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
+                                                {"step": k} | c.values()))
+        if final:
+            self._inputs_final = True
+            self.get_logger().info(f"finished: {c.total} input message(s) rejected ({c.summary()})")
 
     def on_lockstep_timer(self) -> None:
         self.sup.on_lockstep_tick(time.monotonic(), self.sub_est.get_publisher_count(),
                                   self.pub_cmd.get_subscription_count())
+        self._report_inputs()
 
     def on_period(self) -> None:
         self.sup.on_period(self.sub_est.get_publisher_count(), self.pub_cmd.get_subscription_count())
+        self._report_inputs()
 
     def run(self) -> int:
         spin_fast(self, self.tick_period_s, self.on_tick)

@@ -29,6 +29,7 @@ from rclpy.node import Node
 
 from clutch_ros import msgs as M
 from clutch_ros import steptrace as TR
+from clutch_ros import validate as V
 from clutch_core import topics as T
 from clutch_ros.graph_params import ThermalGraphParams
 from clutch_ros.node_common import declare_run_params, node_main
@@ -38,7 +39,7 @@ from clutch_plant.scenario import load_scenario, scenario_plant_params
 from clutch_thermal import make_model
 from clutch_sim.loop import ThermalObserver, period_ns
 from clutch_ros.lockstep import spin_fast
-from clutch_plant.params import facing_radii
+from clutch_plant.params import facing_radii, input_limits
 
 NODE_NAME = "thermal_node"
 BLOCKS = (Block(None, ThermalParams, exclude=("graph",)), Block("graph", ThermalGraphParams))
@@ -71,6 +72,12 @@ class ThermalNode(Node):
                                                  raw=True)
         self.joined = False
         self._matched = False
+        # input checks (clutch_ros.validate): the plant's limits, stamps, the expected writers
+        self.limits = input_limits(self.plant_params)
+        self.inputs = V.InputCounter()
+        self.cmd_stamps = V.StampGate(int(round(g.stamp_window_s * 1e9)))
+        self.cmd_publishers = V.PublisherGate("tcu_node", lambda: M.publishers(self, T.COMMANDS))
+        self.meas_publishers = V.PublisherGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS))
         self.get_logger().info("observer ready: waiting for measurements")
 
     def on_tick(self) -> None:
@@ -109,17 +116,50 @@ class ThermalNode(Node):
                                                 "observer joined" if k0 == 0 else f"observer rejoined at step {k0}",
                                                 {"step": k0}))
 
-    def on_measurement(self, data: bytes) -> None:
+    def publish_inputs(self, k: int) -> None:
+        """The input checks' status (``thermal_node/inputs``): rejected messages per kind."""
+        c = self.inputs
+        foreign = [*self.cmd_publishers.foreign_nodes.values(), *self.meas_publishers.foreign_nodes.values()]
+        self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
+                                                {"step": k} | c.values()))
+
+    @V.with_publisher
+    def on_measurement(self, data: bytes, gid: bytes | None = None) -> None:
         if self.joined:
             return
-        k0 = M.cdr.parse_joint_state(data)[0] // self.dt_ns
+        try:
+            stamp, meas = M.measurement_from_cdr(data)
+            V.check_measurement(meas, self.limits, self.graph.input_range_margin)
+            if not self.meas_publishers.trusted(gid):
+                raise V.Rejected("foreign_publisher",
+                                 f"writer of node {self.meas_publishers.foreign_nodes[gid]!r}")
+        except V.Rejected as exc:
+            self.inputs.reject(exc, T.MEASUREMENTS)
+            return
+        k0 = stamp // self.dt_ns
         if k0 > 0:
             return          # a restart mid-run joins on its first command (module docstring)
         self._join(k0)
         self.publish_estimate(k0, radial=True)      # the estimate command k0 is waiting for
 
-    def on_command(self, data: bytes) -> None:
-        stamp, _, _, _, torque_est, slip = M.command_from_cdr(data)
+    @V.with_publisher
+    def on_command(self, data: bytes, gid: bytes | None = None) -> None:
+        """Command k -> estimate k+1; checked first (clutch_ros.validate): the rows the plant
+        applies (the observer integrates only what the plant got), the stamp against the TCU's
+        last command, the writer.  The clutch torque estimate and slip may be NaN by protocol
+        (safe state: no estimate, zero flux)."""
+        g = self.graph
+        try:
+            stamp, y_cmd, te_cmd, gear, torque_est, slip = M.command_from_cdr(data)
+            V.check_command(y_cmd, te_cmd, gear, self.limits, g.input_range_margin)
+            trusted = self.cmd_publishers.trusted(gid)
+            self.cmd_stamps.check(stamp, gid, trusted)
+            if not trusted:
+                raise V.Rejected("foreign_publisher", f"writer of node {self.cmd_publishers.foreign_nodes[gid]!r}")
+        except V.Rejected as exc:
+            self.inputs.reject(exc, T.COMMANDS)       # reported with the next diagnostics
+            return
+        self.cmd_stamps.accept(stamp, gid)
         k = stamp // self.dt_ns
         TR.event("o_cmd", k)
         if not self.joined:
@@ -138,6 +178,11 @@ class ThermalNode(Node):
             self.pub_diag.publish(M.diagnostics_msg(k1 * self.dt_ns, NODE_NAME, level, text, {
                 "step": k1, "gap_steps": self.core.n_gap_steps,
                 "heat_flux_est_w_m2": self.core.heat_flux_w_m2(torque_est, slip)}))
+        if (k1 % self.graph.diagnostics_every_steps == 0 and self.inputs.report_due()) or k1 >= self.total_steps:
+            self.publish_inputs(k1)
+        if k1 >= self.total_steps:
+            self.get_logger().info(f"finished: {self.inputs.total} input message(s) rejected "
+                                   f"({self.inputs.summary()})")
 
     def run(self) -> int:
         spin_fast(self, 0.1, self.on_tick)

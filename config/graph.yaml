@@ -19,6 +19,8 @@ plant_node:
       clock_every_steps: 10         # [steps] /clock at 10 Hz of sim time (+ the last step): every node stamps from the step index, none runs a sim-time timer; each /clock wakes the TCU, the observer and the recorder (docs/ros.md, per-step cost)
       diagnostics_every_steps: 10   # [steps] 10 Hz diagnostics (REP 107-style status rate)
       finish_timeout_s: 10.0        # [s] wait for every reader to acknowledge the last step before exit
+      input_range_margin: 0.01      # [-] project choice: 1 % of each range absorbs a QP solution's feasibility tolerance at a bound; inf, 1 m or 1e6 N m are far outside
+      stamp_window_s: 0.05          # [s] real time only (lockstep: nothing after step k): 5 periods, the TCU's safe-state commands are stamped up to stale_measurement_periods (<= 5) past its last measurement
 tcu_node:
   ros__parameters:
     graph:
@@ -42,6 +44,8 @@ tcu_node:
       timing_window_steps: 1000     # [steps] p50/p99 of the last 10 s of controller steps on `timing`
       lockstep_tick_max_s: 0.05     # [s] timeout/watchdog checks at >= 20 Hz wall: a lost observer is detected within lockstep_timeout_s + 50 ms
       lockstep_ticks_per_timeout: 5 # [-] and at least 5 checks per lockstep_timeout_s (a test shortens it to 0.02 s)
+      input_range_margin: 0.01      # [-] project choice: 1 % of each range absorbs a QP solution's feasibility tolerance at a bound; inf, 1 m or 1e6 N m are far outside
+      stamp_window_s: 0.05          # [s] a measurement at most 5 periods after the last one (the plant publishes every step); an estimate at most 5 periods after the last measurement (it is one ahead)
 thermal_node:
   ros__parameters:
     graph:
@@ -49,3 +53,5 @@ thermal_node:
       qos_depth: 1000               # [messages] as plant_node
       radial_every_steps: 10        # [steps] as plant_node
       diagnostics_every_steps: 10   # [steps] 10 Hz
+      input_range_margin: 0.01      # [-] project choice: 1 % of each range absorbs a QP solution's feasibility tolerance at a bound; inf, 1 m or 1e6 N m are far outside
+      stamp_window_s: 0.05          # [s] a command at most 5 periods after the TCU's last (commands are per step: gaps are drops or safe-state steps, <= 5); a restarted TCU is a new writer
