@@ -5,6 +5,7 @@ no node processes, no other domain traffic: a private ``ROS_DOMAIN_ID``).
 """
 
 import os
+import time
 
 import pytest
 
@@ -82,5 +83,35 @@ def test_parameter_override_is_the_value_rcl_loaded_even_when_the_declaration_is
         assert parameter_override(node, "graph.qos_depth") == 0
         assert parameter_override(node, "name") == "plant"
         assert parameter_override(node, "no_such_parameter") is None
+    finally:
+        node.destroy_node()
+
+
+def test_take_serialized_with_publisher_gives_the_bytes_and_the_writers_endpoint_gid(context):
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from clutch_ros.rclpy_private import take_serialized_with_publisher
+
+    node = rclpy.create_node("private_gid", context=context)
+    try:
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        sub = node.create_subscription(String, "private_gid", lambda m: None, qos, raw=True)
+        pubs = [node.create_publisher(String, "private_gid", qos) for _ in range(2)]
+        assert take_serialized_with_publisher(sub) is None
+        got = []
+        for _ in range(100):
+            if len(got) == 2:
+                break
+            if sub.get_publisher_count() == 2 and not got:
+                for i, p in enumerate(pubs):
+                    p.publish(String(data=f"w{i}"))
+            time.sleep(0.05)
+            while (m := take_serialized_with_publisher(sub)) is not None:
+                got.append(m)
+        gids = {bytes(i.endpoint_gid) for i in node.get_publishers_info_by_topic("private_gid")}
+        assert len(got) == 2 and {g for _, g in got} == gids              # one gid per writer, as listed
+        assert got[0][0][8:10] == b"w0" or got[1][0][8:10] == b"w0"       # CDR: length, then the text
     finally:
         node.destroy_node()
