@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState, Temperature
 
 from clutch_core.interface import PlantOutput, TcuCommand, TcuMeasurement, ThermalState
 from clutch_ros import cdr
-from clutch_ros.validate import Rejected, check_gear, joint_rows
+from clutch_ros.validate import Rejected, check_gear, check_measurement, joint_rows
 from clutch_core import topics
 from clutch_core.units import KELVIN_OFFSET
 
@@ -133,6 +133,19 @@ def measurement_from_cdr(data: bytes) -> tuple[int, TcuMeasurement]:
     return ns, TcuMeasurement(t_s=ns * 1e-9, omega_engine_rad_s=vel[i["engine"]],
                               omega_clutch_rad_s=vel[i["clutch_disc"]], actuator_pos_m=pos[i["actuator"]],
                               engine_torque_nm=eff[i["engine"]], gear=check_gear(pos[i["gearbox"]]))
+
+
+def checked_measurement(data: bytes, gid, limits, margin: float, gate, counter) -> tuple[int, TcuMeasurement] | None:
+    """A node's ``measurements`` input: decoded, checked (values, stamp, writer: ``gate``, a
+    :class:`clutch_ros.validate.TopicGate`); None if rejected (counted in ``counter``)."""
+    try:
+        ns, meas = measurement_from_cdr(data)
+        check_measurement(meas, limits, margin)
+        gate.admit(ns, gid)
+    except Rejected as exc:
+        counter.reject(exc, topics.MEASUREMENTS)
+        return None
+    return ns, meas
 
 
 def _parse(data: bytes, expected):

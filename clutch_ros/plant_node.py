@@ -84,9 +84,8 @@ class PlantNode(Node):
         # input checks (clutch_ros.validate): physical limits, stamps, the TCU's writer only
         self.limits = input_limits(self.params)
         self.inputs = V.InputCounter()
-        self.cmd_stamps = V.StampGate(0)
-        self.stamp_window_ns = int(round(g.stamp_window_s * 1e9)) if g.realtime else 0
-        self.cmd_publishers = V.PublisherGate(TCU_NODE, lambda: M.publishers(self, T.COMMANDS))
+        self.cmd_gate = V.TopicGate(TCU_NODE, lambda: M.publishers(self, T.COMMANDS),
+                                    int(round(g.stamp_window_s * 1e9)) if g.realtime else 0)
         self._cmd = PlantCommand(0.0, 0.0, self.scenario.launch.gear)   # before any command: clutch open
         self._cmd_stamp = -1
         self.missed_deadlines = 0
@@ -105,15 +104,11 @@ class PlantNode(Node):
         try:
             stamp, y_cmd, te_cmd, gear, _, _ = M.command_from_cdr(data)      # raw subscription
             gear = V.check_command(y_cmd, te_cmd, gear, self.limits, g.input_range_margin)
-            trusted = self.cmd_publishers.trusted(gid)
             # the plant knows its step k: nothing stamped after t_k (real time: + the window)
-            self.cmd_stamps.check(stamp, gid, trusted, self.core.stamp_ns(), self.stamp_window_ns)
-            if not trusted:
-                raise V.Rejected("foreign_publisher", f"writer of node {self.cmd_publishers.foreign_nodes[gid]!r}")
+            self.cmd_gate.admit(stamp, gid, self.core.stamp_ns())
         except V.Rejected as exc:
             self.inputs.reject(exc, T.COMMANDS)
             return
-        self.cmd_stamps.accept(stamp, gid)
         TR.event("p_cmd", stamp // self.core.dt_ns)
         if stamp < self.core.stamp_ns():
             self.late_commands += 1     # came after the plant stepped without it (a missed deadline)
@@ -163,7 +158,7 @@ class PlantNode(Node):
         """The input checks' status (``plant_node/inputs``): rejected messages per kind."""
         c = self.inputs
         self.pub_diag.publish(M.diagnostics_msg(self.core.stamp_ns(), f"{NODE_NAME}/inputs", c.level(),
-                                                c.message(self.cmd_publishers.foreign_nodes.values()),
+                                                c.message(self.cmd_gate.foreign_nodes()),
                                                 {"step": self.core.k} | c.values()))
 
     def publish_timing(self) -> None:

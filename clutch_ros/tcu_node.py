@@ -76,10 +76,8 @@ class TcuNode(Node):
         self.limits = input_limits(self.plant_params)
         self.inputs = V.InputCounter()
         window_ns = int(round(g.stamp_window_s * 1e9))
-        self.meas_stamps = V.StampGate(window_ns)
-        self.est_stamps = V.StampGate(window_ns)
-        self.meas_publishers = V.PublisherGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS))
-        self.est_publishers = V.PublisherGate("thermal_node", lambda: M.publishers(self, T.OBSERVER_ESTIMATE))
+        self.meas_gate = V.TopicGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS), window_ns)
+        self.est_gate = V.TopicGate("thermal_node", lambda: M.publishers(self, T.OBSERVER_ESTIMATE), window_ns)
         self._inputs_final = False
         qos = M.publisher_qos(g.qos_depth)
         sub_qos = M.subscriber_qos(g.qos_depth)
@@ -125,33 +123,20 @@ class TcuNode(Node):
     # every message is checked before use (clutch_ros.validate): a bad one is counted, never used
     @V.with_publisher
     def on_measurement(self, data: bytes, gid: bytes | None = None) -> None:
-        try:
-            ns, meas = M.measurement_from_cdr(data)
-            V.check_measurement(meas, self.limits, self.graph.input_range_margin)
-            trusted = self.meas_publishers.trusted(gid)
-            self.meas_stamps.check(ns, gid, trusted)
-            if not trusted:
-                raise V.Rejected("foreign_publisher", f"writer of node {self.meas_publishers.foreign_nodes[gid]!r}")
-        except V.Rejected as exc:
-            self.inputs.reject(exc, T.MEASUREMENTS)
-            return
-        self.meas_stamps.accept(ns, gid)
-        self.sup.on_measurement(ns, meas, time.monotonic())
+        got = M.checked_measurement(data, gid, self.limits, self.graph.input_range_margin, self.meas_gate, self.inputs)
+        if got is not None:
+            self.sup.on_measurement(*got, time.monotonic())
 
     @V.with_publisher
     def on_estimate(self, data: bytes, gid: bytes | None = None) -> None:
         try:
             ns, interface_k, cushion_k = M.estimate_from_cdr(data)
             V.check_estimate(interface_k, cushion_k)
-            trusted = self.est_publishers.trusted(gid)
             # estimate k+1 comes with (or before) measurement k+1: a window after the last measurement
-            self.est_stamps.check(ns, gid, trusted, self.meas_stamps.last_ns)
-            if not trusted:
-                raise V.Rejected("foreign_publisher", f"writer of node {self.est_publishers.foreign_nodes[gid]!r}")
+            self.est_gate.admit(ns, gid, self.meas_gate.last_ns)
         except V.Rejected as exc:
             self.inputs.reject(exc, T.OBSERVER_ESTIMATE)
             return
-        self.est_stamps.accept(ns, gid)
         self.sup.on_estimate(ns, ClutchTemps(interface_k, cushion_k))
 
     def _report_inputs(self) -> None:
@@ -162,7 +147,7 @@ class TcuNode(Node):
         if not (c.report_due() or final):
             return
         k = max(self.sup.last_k, 0)
-        foreign = [*self.meas_publishers.foreign_nodes.values(), *self.est_publishers.foreign_nodes.values()]
+        foreign = self.meas_gate.foreign_nodes() + self.est_gate.foreign_nodes()
         self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
                                                 {"step": k} | c.values()))
         if final:

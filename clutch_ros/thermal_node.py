@@ -75,9 +75,9 @@ class ThermalNode(Node):
         # input checks (clutch_ros.validate): the plant's limits, stamps, the expected writers
         self.limits = input_limits(self.plant_params)
         self.inputs = V.InputCounter()
-        self.cmd_stamps = V.StampGate(int(round(g.stamp_window_s * 1e9)))
-        self.cmd_publishers = V.PublisherGate("tcu_node", lambda: M.publishers(self, T.COMMANDS))
-        self.meas_publishers = V.PublisherGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS))
+        window_ns = int(round(g.stamp_window_s * 1e9))
+        self.cmd_gate = V.TopicGate("tcu_node", lambda: M.publishers(self, T.COMMANDS), window_ns)
+        self.meas_gate = V.TopicGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS), window_ns)
         self.get_logger().info("observer ready: waiting for measurements")
 
     def on_tick(self) -> None:
@@ -119,7 +119,7 @@ class ThermalNode(Node):
     def publish_inputs(self, k: int) -> None:
         """The input checks' status (``thermal_node/inputs``): rejected messages per kind."""
         c = self.inputs
-        foreign = [*self.cmd_publishers.foreign_nodes.values(), *self.meas_publishers.foreign_nodes.values()]
+        foreign = self.cmd_gate.foreign_nodes() + self.meas_gate.foreign_nodes()
         self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
                                                 {"step": k} | c.values()))
 
@@ -127,16 +127,10 @@ class ThermalNode(Node):
     def on_measurement(self, data: bytes, gid: bytes | None = None) -> None:
         if self.joined:
             return
-        try:
-            stamp, meas = M.measurement_from_cdr(data)
-            V.check_measurement(meas, self.limits, self.graph.input_range_margin)
-            if not self.meas_publishers.trusted(gid):
-                raise V.Rejected("foreign_publisher",
-                                 f"writer of node {self.meas_publishers.foreign_nodes[gid]!r}")
-        except V.Rejected as exc:
-            self.inputs.reject(exc, T.MEASUREMENTS)
+        got = M.checked_measurement(data, gid, self.limits, self.graph.input_range_margin, self.meas_gate, self.inputs)
+        if got is None:
             return
-        k0 = stamp // self.dt_ns
+        k0 = got[0] // self.dt_ns
         if k0 > 0:
             return          # a restart mid-run joins on its first command (module docstring)
         self._join(k0)
@@ -152,14 +146,10 @@ class ThermalNode(Node):
         try:
             stamp, y_cmd, te_cmd, gear, torque_est, slip = M.command_from_cdr(data)
             V.check_command(y_cmd, te_cmd, gear, self.limits, g.input_range_margin)
-            trusted = self.cmd_publishers.trusted(gid)
-            self.cmd_stamps.check(stamp, gid, trusted)
-            if not trusted:
-                raise V.Rejected("foreign_publisher", f"writer of node {self.cmd_publishers.foreign_nodes[gid]!r}")
+            self.cmd_gate.admit(stamp, gid)
         except V.Rejected as exc:
             self.inputs.reject(exc, T.COMMANDS)       # reported with the next diagnostics
             return
-        self.cmd_stamps.accept(stamp, gid)
         k = stamp // self.dt_ns
         TR.event("o_cmd", k)
         if not self.joined:

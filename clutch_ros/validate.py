@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Iterable
 
-__all__ = ["KINDS", "Rejected", "InputCounter", "PublisherGate", "StampGate", "check_command",
+__all__ = ["KINDS", "Rejected", "InputCounter", "PublisherGate", "StampGate", "TopicGate", "check_command",
            "check_measurement", "check_estimate", "check_gear", "joint_rows",
            "with_publisher"]
 
@@ -179,6 +179,30 @@ class StampGate:
         self.last_ns = stamp_ns
         self.last_gid = gid
         self._ahead_ns = None
+
+
+class TopicGate:
+    """The stamp and writer checks of one topic, run after the content checks: :meth:`admit`."""
+
+    def __init__(self, expected_node: str, lookup: Callable[[], Iterable[tuple[str, bytes]]], window_ns: int):
+        self.publishers = PublisherGate(expected_node, lookup)
+        self.stamps = StampGate(window_ns)
+
+    @property
+    def last_ns(self) -> int | None:
+        return self.stamps.last_ns
+
+    def foreign_nodes(self) -> list[str]:
+        return list(self.publishers.foreign_nodes.values())
+
+    def admit(self, stamp_ns: int, gid: bytes | None, reference_ns: int | None = None,
+              window_ns: int | None = None) -> None:
+        """Stamp (:meth:`StampGate.check`), then writer; accepted if both pass, else :class:`Rejected`."""
+        trusted = self.publishers.trusted(gid)
+        self.stamps.check(stamp_ns, gid, trusted, reference_ns, window_ns)
+        if not trusted:
+            raise Rejected("foreign_publisher", f"writer of node {self.publishers.foreign_nodes[gid]!r}")
+        self.stamps.accept(stamp_ns, gid)
 
 
 def with_publisher(handler):
