@@ -96,8 +96,6 @@ class TcuGraphParams:
                                        "running on without it again", 0, 1000)
     lockstep_watchdog_s: float = param("s", "lockstep mode: wall time without measurements after which the "
                                        "plant is declared lost (sim time stops with it)", 0.0, 600.0, lo_open=True)
-    fallback_facing_temp_k: float = param("K", "conservative facing temperature assumed without observer", 200.0, 1000.0)
-    fallback_cushion_temp_k: float = param("K", "conservative cushion temperature assumed without observer", 200.0, 1000.0)
     safe_actuator_pos_m: float = param("m", "safe state: actuator position command (clutch open)", -1.0, 1.0)
     safe_engine_torque_nm: float = param("N m", "safe state: engine torque request", -1000.0, 1000.0)
     drop_command_fraction: float = param("-", "fault injection: fraction of command messages not sent", 0.0, 1.0)

@@ -49,7 +49,7 @@ from clutch_ros.params import Block
 from clutch_sim.cores import period_ns
 from clutch_sim.factory import make_controller
 from clutch_tcu.supervisor import CommandOut, DiagnosticOut, LogOut, TcuCore, TcuSupervisor, TimingOut
-from clutch_tcu.tcu_params import TcuParams
+from clutch_tcu.tcu_params import TcuParams, conservative_temps
 
 NODE_NAME = "tcu_node"
 BLOCKS = (Block(None, TcuParams), Block("graph", TcuGraphParams))
@@ -64,7 +64,8 @@ class TcuNode(Node):
         self.plant_params = scenario_plant_params(self.scenario)
         self.controller = make_controller(self.graph.controller, self.scenario, self.plant_params,
                                               self.tcu_params)
-        self.core = TcuCore(self.controller, self.scenario, self.plant_params, self.graph, engagements)
+        self.core = TcuCore(self.controller, self.scenario, self.plant_params, self.graph, engagements,
+                            conservative_temps(self.tcu_params))
         self.dt_ns = period_ns(self.plant_params.sim.control_period_s)
         self.sup = TcuSupervisor(self.core, self.graph, self.dt_ns, self.graph.controller, self._emit, TR.event)
 

@@ -27,19 +27,23 @@ from __future__ import annotations
 
 from clutch_sim.loop import ClosedLoop, StepRecord, ThermalObserver, period_ns
 from clutch_tcu.supervisor import TcuCore
+from clutch_tcu.tcu_params import TcuParams, conservative_temps, load_tcu_params
 
 __all__ = ["run_inprocess", "period_ns"]
 
 
 def run_inprocess(scenario, plant_params, controller, truth_thermal, observer_rom, graph,
-                  engagements: int) -> list[StepRecord]:
+                  engagements: int, tcu_params: TcuParams | None = None) -> list[StepRecord]:
     """The lockstep protocol without DDS: one :class:`~clutch_sim.loop.StepRecord` per step.
+
+    ``tcu_params`` (``None``: ``config/tcu.yaml``) gives the supervisor's fallback temperatures.
 
     ``StepRecord.estimate`` is the observer estimate command ``k`` used.
     """
     loop = ClosedLoop(scenario, plant_params, truth_thermal, engagements,
                       observer=ThermalObserver(observer_rom, plant_params))
-    tcu = TcuCore(controller, scenario, plant_params, graph, engagements)
+    tcu = TcuCore(controller, scenario, plant_params, graph, engagements,
+                  conservative_temps(tcu_params if tcu_params is not None else load_tcu_params()))
     records = []
     while not loop.done:
         meas = loop.measure()

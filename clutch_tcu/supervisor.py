@@ -4,7 +4,7 @@ What a real TCU does around its control law (docs/ros.md):
 
 * :class:`TcuCore` (per step): the controller is reset at each load cycle; a stale
   thermal-observer estimate switches the controller to conservative friction
-  (``graph.fallback_*_temp_k``); the safe state (clutch open, engine to idle); a seeded
+  (``tcu.yaml`` ``model.conservative_*``); the safe state (clutch open, engine to idle); a seeded
   fraction of commands can be dropped (fault injection).
 * :class:`TcuSupervisor` (per event): the protocol of ``tcu_node`` around a
   :class:`TcuCore`, driven by its inputs (measurement ``k``, estimate ``k``, the wall-clock
@@ -44,13 +44,13 @@ class TcuStatus:
 class TcuCore:
     """The controller plus the TCU's supervision (reset per cycle, safe state, fallback)."""
 
-    def __init__(self, controller, scenario, plant_params, graph, engagements: int):
+    def __init__(self, controller, scenario, plant_params, graph, engagements: int, fallback_temps: ClutchTemps):
         self.controller = controller
         self.g = graph
         self.tc = plant_params.sim.control_period_s
         self.n_ctrl = int(round(scenario.cycle_s / self.tc))
         self.engagements = engagements
-        self.fallback_temps = ClutchTemps(graph.fallback_facing_temp_k, graph.fallback_cushion_temp_k)
+        self.fallback_temps = fallback_temps     # clutch_tcu.tcu_params.conservative_temps
         self._cycle = -1
         self.fallback = False
         self.safe = False

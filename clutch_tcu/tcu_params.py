@@ -14,9 +14,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from clutch_core.config import config_dir, load_section, param
+from clutch_core.interface import ClutchTemps
 
 __all__ = ["OsqpParams", "PhaseTuning", "PhaseBank", "IdleSoftParams", "SchedulerParams",
-           "ModelParams", "BaselineParams", "TcuParams", "load_tcu_params", "default_tcu_path"]
+           "ModelParams", "BaselineParams", "TcuParams", "load_tcu_params", "default_tcu_path", "conservative_temps"]
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,13 @@ class TcuParams:
 
 def default_tcu_path() -> Path:
     return config_dir() / "tcu.yaml"
+
+
+def conservative_temps(tcu_params: TcuParams) -> ClutchTemps:
+    """The temperatures the TCU assumes without an observer (``model.conservative_*``): the
+    mMPC's 'conservative' model and the supervisor's fallback for any controller."""
+    m = tcu_params.model
+    return ClutchTemps(m.conservative_facing_temp_k, m.conservative_cushion_temp_k)
 
 
 def load_tcu_params(path=None) -> TcuParams:

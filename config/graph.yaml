@@ -44,8 +44,6 @@
       observer_stale_periods: 3     # [periods] an estimate older than 30 ms is not used (ROM step 10 ms, thermal.yaml)
       observer_rejoin_waits: 3      # [steps] a restarted observer gets its first command only after DDS repairs the new reader's stream (0.7 s seen here, up to a writer heartbeat): wait for it instead of racing on
       lockstep_watchdog_s: 2.0      # [s] sim time stops with the plant: wall-clock watchdog, > any start-up hiccup
-      fallback_facing_temp_k: 573.15   # [K] 300 degC: beyond the 250 degC knee of the paper's Fig. 2 (mu falls), same as the mMPC's 'conservative' model
-      fallback_cushion_temp_k: 473.15  # [K] 200 degC cushion spring, the mMPC's 'conservative' model (clutch_tcu/mmpc.py)
       safe_actuator_pos_m: 0.0      # [m] y = 0: clutch fully open (config/plant.yaml convention)
       safe_engine_torque_nm: 0.0    # [N m] no torque request (controllers with their own safe_command hold idle instead)
       drop_command_fraction: 0.0    # [-] fault injection off (the HIL test sets 0.1)

@@ -18,7 +18,7 @@ from clutch_core.interface import ClutchTemps, TcuMeasurement, ThermalState
 from clutch_core import topics
 from clutch_sim import cores, loop
 from clutch_tcu.supervisor import TcuCore
-from clutch_tcu.tcu_params import load_tcu_params
+from clutch_tcu.tcu_params import conservative_temps, load_tcu_params
 from clutch_ros.graph_params import NODE_GRAPH_PARAMS, PlantGraphParams, TcuGraphParams
 from clutch_ros.launcher import allocate_domain, node_env
 from clutch_ros.params import Block, Layers, check_files, load_block, params_files, section_matches
@@ -260,8 +260,8 @@ def test_node_declares_every_schema_leaf_with_its_shipped_default_unit_range_and
         d = node.describe_parameter("graph.stale_measurement_periods")
         assert d.read_only and d.description.startswith("[periods] ") and "control periods" in d.description
         assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (1, 5)
-        d = node.describe_parameter("graph.fallback_facing_temp_k")
-        assert d.description.startswith("[K] ") and d.floating_point_range[0].to_value == 1000.0
+        d = node.describe_parameter("model.conservative_facing_temp_k")
+        assert d.description.startswith("[K] ") and d.floating_point_range[0].to_value == 900.0
         assert node.get_parameter("graph.controller").type_ == Parameter.Type.STRING
         assert node.get_parameter("graph.lockstep_timeout_s").type_ == Parameter.Type.DOUBLE
         res = node.set_parameters([Parameter("graph.qos_depth", value=5)])[0]
@@ -364,7 +364,7 @@ def test_inprocess_lockstep_reproduces_the_batch_simulator_with_a_perfect_observ
     ref = simulate(sc, pp, BaselineController(sc, pp, load_tcu_params()), LumpedThermalModel(pp, tc), 2, temps="truth")
     plant = loop.ClosedLoop(sc, pp, LumpedThermalModel(pp, tc), 2)
     ctrl = BaselineController(sc, pp, load_tcu_params())
-    tcu = TcuCore(ctrl, sc, pp, _graph("tcu_node"), 2)
+    tcu = TcuCore(ctrl, sc, pp, _graph("tcu_node"), 2, conservative_temps(load_tcu_params()))
     rows = []
     while not plant.done:
         k = plant.k
@@ -415,7 +415,7 @@ def test_tcu_core_falls_back_to_conservative_friction_and_has_a_safe_state(launc
     sc, pp = launch1
     g = _graph("tcu_node")
     ctrl = MmpcController(sc, pp, load_tcu_params())
-    tcu = TcuCore(ctrl, sc, pp, g, 1)
+    tcu = TcuCore(ctrl, sc, pp, g, 1, conservative_temps(load_tcu_params()))
     meas = TcuMeasurement(0.0, 84.0, 0.0, 0.0, 10.0, 1)
     tcu.step(0, meas, ClutchTemps(300.0, 300.0))
     assert not tcu.fallback and ctrl.temperature_model == "estimate"
@@ -435,7 +435,7 @@ def test_command_drop_injection_is_seeded_and_near_the_fraction(launch1):
     g = dataclasses.replace(_graph("tcu_node"), drop_command_fraction=0.1, drop_seed=7)
     runs = []
     for _ in range(2):
-        t = TcuCore(object(), sc, pp, g, 1)
+        t = TcuCore(object(), sc, pp, g, 1, conservative_temps(load_tcu_params()))
         runs.append([t.drop_this_command() for _ in range(5000)])
     assert runs[0] == runs[1]
     assert 0.08 < np.mean(runs[0]) < 0.12     # binomial(5000, 0.1): 4.2 sigma band

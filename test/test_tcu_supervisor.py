@@ -18,6 +18,7 @@ from clutch_core.config import load_section
 from clutch_core.interface import MODE_CODES, ClutchTemps, Mode, TcuCommand, TcuMeasurement
 from clutch_ros.graph_params import TcuGraphParams
 from clutch_tcu.supervisor import CommandOut, DiagnosticOut, LogOut, TcuCore, TcuSupervisor, TimingOut
+from clutch_tcu.tcu_params import conservative_temps, load_tcu_params
 
 GRAPH_YAML = Path(__file__).resolve().parent.parent / "config" / "graph.yaml"
 DT_NS = 10_000_000
@@ -55,7 +56,8 @@ def make(realtime=False, steps=100, **graph):
     scenario = SimpleNamespace(cycle_s=steps * 0.01)
     plant_params = SimpleNamespace(sim=SimpleNamespace(control_period_s=0.01))
     out = []
-    sup = TcuSupervisor(TcuCore(ctrl, scenario, plant_params, g, 1), g, DT_NS, "fake", out.append)
+    core = TcuCore(ctrl, scenario, plant_params, g, 1, conservative_temps(load_tcu_params()))
+    sup = TcuSupervisor(core, g, DT_NS, "fake", out.append)
     return sup, ctrl, out, g
 
 
