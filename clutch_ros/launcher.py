@@ -77,9 +77,20 @@ def allocate_domain(requested: int | None = None) -> DomainLease:
     raise RuntimeError("no free ROS_DOMAIN_ID in 101..232")
 
 
+#: BLAS/OpenMP threads of a node process: one.  Each node is pinned to one CPU
+#: (``graph.cpu_index``), so more threads only contend; and the last bits of a threaded BLAS
+#: sum depend on the thread count, so a node's numbers would depend on the machine's cores and
+#: on whatever set these variables before (a Dask LocalCluster sets them in its parent process).
+#: A variable the user set is kept.
+NUMERIC_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
 def node_env(domain_id: int, base: Mapping[str, str] | None = None, *, localhost_only: bool = True) -> dict:
-    """Environment of a node process: private domain, localhost discovery, log dir set."""
+    """Environment of a node process: private domain, localhost discovery, log dir set,
+    single-threaded numerics (:data:`NUMERIC_THREAD_ENV`)."""
     env = dict(os.environ if base is None else base)
+    for k, v in NUMERIC_THREAD_ENV.items():
+        env.setdefault(k, v)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     if localhost_only:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

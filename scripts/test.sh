@@ -1,14 +1,22 @@
 #!/usr/bin/env bash
 # Create/update .venv at the repo root, install the project into it, run the whole suite.
-# Used verbatim by the README and by .ci/run.  pytest's "no tests collected" (5) is a failure
-# here only if nothing at all ran: it is mapped to 0 with a clear line.
+# Used verbatim by the README and by .ci/run.  Two passes: the tests without real node
+# processes on every core (pytest-xdist), then the `ros` tests (real processes over DDS, each
+# graph pinned to the machine's CPUs, timing-sensitive) alone.  pytest's "no tests collected"
+# (5) of a pass is not a failure (a -k/-m selection may leave one pass empty).
 set -u
 cd "$(dirname "$0")/.."
 export HOME="${HOME:-$PWD}" ROS_LOG_DIR="${ROS_LOG_DIR:-$PWD/.ros_log}"
 [ -x .venv/bin/python ] || python3 -m venv .venv || exit 1
 .venv/bin/python -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt || exit 1
 .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps --force-reinstall . || exit 1
-.venv/bin/python -m pytest -q -p no:cacheprovider test "$@"
-rc=$?
-if [ "$rc" -eq 5 ]; then echo "pytest collected no tests"; rc=0; fi
+workers=$(.venv/bin/python -c "import os; print(max(1, len(os.sched_getaffinity(0))))")
+rc=0
+for pass in "not ros" "ros"; do
+  if [ "$pass" = "ros" ]; then par=(); else par=(-n "$workers"); fi
+  .venv/bin/python -m pytest -q -p no:cacheprovider "${par[@]}" -m "$pass" test "$@"
+  r=$?
+  if [ "$r" -eq 5 ]; then echo "pytest: no test selected in the '$pass' pass"; r=0; fi
+  [ "$r" -ne 0 ] && rc=$r
+done
 exit "$rc"

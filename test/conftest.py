@@ -11,9 +11,16 @@ from __future__ import annotations
 
 import os
 
-import pytest
+from clutch_ros.launcher import NUMERIC_THREAD_ENV
 
-import ros_graph_runs as G
+# the in-process runs compared bit for bit with the node processes use the nodes' single-threaded
+# numerics; set before any test module imports numpy
+for _k, _v in NUMERIC_THREAD_ENV.items():
+    os.environ.setdefault(_k, _v)
+
+import pytest  # noqa: E402
+
+import ros_graph_runs as G  # noqa: E402
 
 
 @pytest.fixture(scope="session")

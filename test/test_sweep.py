@@ -24,6 +24,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+
+from clutch_ros.launcher import NUMERIC_THREAD_ENV
 from distributed import Client
 
 from clutch_cli.main import main as clutch_main
@@ -103,7 +105,7 @@ def factorial(cluster, tmp_path_factory):
 
 #: the BLAS threading of a Dask worker (its nanny sets these): the last bits of a closed loop
 #: depend on how BLAS splits its sums, so the serial reference runs with the same
-SINGLE_THREAD_BLAS = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+SINGLE_THREAD_BLAS = NUMERIC_THREAD_ENV
 
 
 def _simulate_cases(tmp, cases) -> list[dict]:
