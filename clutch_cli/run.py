@@ -69,8 +69,8 @@ def run(args) -> int:
     graph_run = importlib.import_module(GRAPH_RUN_MODULE)
     extra = graph_run.parse_extra(args.param)
     bag = Path(args.bag) if args.bag else default_bag(args.scenario)
-    n = load_scenario(args.scenario).load_cycles if args.engagements is None else args.engagements
-    res = graph_run.run_graph(args.scenario, n, bag, realtime=args.realtime, controller=args.controller,
+    cycles = load_scenario(args.scenario).load_cycles if args.engagements is None else args.engagements
+    res = graph_run.run_graph(args.scenario, cycles, bag, realtime=args.realtime, controller=args.controller,
                     domain_id=args.domain_id, progress=not args.no_progress, extra_params=extra,
                     wrappers=args.ros2_run)
     n = sum(res.get("messages", {}).values())
@@ -85,7 +85,7 @@ def run(args) -> int:
               f"(node exit codes {bad or res['node_exit']}; logs in {res['log_dir']}); bag {bag} holds {n} messages",
               file=sys.stderr)
         return 1
-    print(f"clutch run: {args.scenario} x {n}: {res['sim_s']:.2f} s simulated in "
+    print(f"clutch run: {args.scenario} x {cycles}: {res['sim_s']:.2f} s simulated in "
           f"{res['wall_s']:.1f} s wall incl. start-up ({res.get('stepping_rtf', float('nan')):.1f}x real time "
           f"while stepping), "
           f"{n} messages -> {bag}", file=sys.stderr if args.json else sys.stdout)

@@ -10,11 +10,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 42250000000
-    message_count: 28751
+    message_count: 28754
     path: launch1.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 28751
+  message_count: 28754
   relative_file_paths:
   - launch1.mcap
   ros_distro: rosbags
@@ -62,7 +62,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 1271
+  - message_count: 1274
     topic_metadata:
       name: diagnostics
       offered_qos_profiles: []

@@ -10,11 +10,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 38500000000
-    message_count: 26193
+    message_count: 26196
     path: launch2.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 26193
+  message_count: 26196
   relative_file_paths:
   - launch2.mcap
   ros_distro: rosbags
@@ -62,7 +62,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 1158
+  - message_count: 1161
     topic_metadata:
       name: diagnostics
       offered_qos_profiles: []

@@ -10,11 +10,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 40000000000
-    message_count: 27213
+    message_count: 27216
     path: launch_upshift.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 27213
+  message_count: 27216
   relative_file_paths:
   - launch_upshift.mcap
   ros_distro: rosbags
@@ -62,7 +62,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 1203
+  - message_count: 1206
     topic_metadata:
       name: diagnostics
       offered_qos_profiles: []
