@@ -15,6 +15,8 @@ setup(
     version="0.1.0",
     packages=find_packages(include=["clutch_core*", "clutch_plant*", "clutch_thermal*", "clutch_tcu*", "clutch_sim*",
                                     "clutch_analysis*", "clutch_fleet*", "clutch_ros*", "clutch_cli*"]),
+    # the C entry points compiled with OSQP's generated solver on first use (clutch_tcu/osqp_codegen.py)
+    package_data={"clutch_tcu": ["osqp_codegen_shim.c"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -37,6 +39,7 @@ setup(
             "plant_node = clutch_ros.plant_node:main",
             "tcu_node = clutch_ros.tcu_node:main",
             "thermal_node = clutch_ros.thermal_node:main",
+            "composed_graph = clutch_ros.composed:main",
         ],
     },
 )

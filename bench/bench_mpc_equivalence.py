@@ -1,22 +1,27 @@
-"""Old vs new mMPC code: closed-loop equivalence and per-step controller cost.
+"""Previous vs current mMPC code, and the two OSQP backends: closed-loop equivalence and cost.
 
-Run: ``PYTHONPATH=. .venv/bin/python bench/bench_mpc_equivalence.py --old /tmp/mpc_old``
+Run: ``git worktree add --detach /tmp/mpc_old <commit> && .venv/bin/python bench/bench_mpc_equivalence.py --old /tmp/mpc_old``
 
-``--old DIR`` holds a copy of the ``clutch_tcu`` package taken before a change (and,
-optionally, ``DIR/clutch_model.py``, the matching ``clutch_plant/clutch_model.py``).
-Each closed loop (``clutch_sim.simulator.simulate`` + lumped thermal model, as
-``bench/bench_mpc.py``) runs in its own subprocess: ``old`` with ``DIR`` first on
-``sys.path`` (so ``import clutch_tcu`` is the copy), ``new`` with the source tree.
+``--old DIR`` is a checkout of the previous code (a ``git worktree`` of the commit before a
+change: the whole tree, its own config).  Each closed loop (``clutch_sim.simulator.simulate``
++ lumped thermal model, as ``bench/bench_mpc.py``) runs in its own subprocess: ``old`` with
+``DIR`` first on ``sys.path`` (every package and ``config/`` from there), ``python`` and
+``codegen`` with this source tree and ``osqp.backend`` set to that value.
 
-1. Equivalence: launch1, launch2 and launch_upshift x ``--engagements`` (default 2),
-   old vs new: max |difference| (and max relative difference) of the applied inputs
-   (position and engine torque commands), the speeds, the clutch torque estimate, plus
-   equal OSQP iteration counts and modes.  Target: bit-identical (0.0).
+1. Equivalence: launch1, launch2 and launch_upshift x ``--engagements`` (default 2):
+   max |difference| of the applied inputs (position and engine torque commands), the
+   speeds, the clutch torque estimate, the references, modes, gears and OSQP iteration
+   counts, for ``python`` vs ``old`` with ``osqp.backend: python`` (the same OSQP library
+   calls through the public API: target bit-identical, 0.0) and ``codegen`` vs ``old`` with
+   ``osqp.backend: codegen`` (OSQP's generated C code, compiled here, with this tree's C
+   vector assembly and discretisation: target within the solver tolerance, eps 1e-5 of the scaled variables, i.e.
+   ~1e-7 m of stroke and ~3e-3 N m of torque).
 2. Cost, paired (the figure to quote on a shared 2-core machine): one process, one
-   closed loop of launch1 x ``--time-engagements`` (default 5) driven by the new
-   controller, with the old controller (the copy imported as ``clutch_tcu_old``) stepped
-   on the same measurement every control period, old and new first alternately; their
-   commands must agree exactly.  Per-step thread CPU time of ``MmpcController.step``
+   closed loop of launch1 x ``--time-engagements`` (default 5) driven by the current
+   controller (``osqp.backend`` from config/tcu.yaml), with the old controller (the old
+   ``clutch_tcu`` copied as ``clutch_tcu_old``) stepped on the same measurement every
+   control period, old and new first alternately; their commands are compared (max
+   |difference| printed).  Per-step thread CPU time of ``MmpcController.step``
    (``step_cpu_times_s``) of both: p50 / p99 and the per-step ratio new / old, so
    machine-load changes hit both alike.  ``--repeat`` loops.
 3. Cost, separate processes (``--separate N``): old and new runs alternately, p50 / p99
@@ -28,13 +33,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from clutch_tcu.tcu_params import load_tcu_params
 
 REPO = Path(__file__).resolve().parent.parent
 COMPARED = ("actuator_pos_cmd_m", "engine_torque_cmd_nm", "omega_engine_rad_s",
@@ -44,29 +49,29 @@ COMPARED = ("actuator_pos_cmd_m", "engine_torque_cmd_nm", "omega_engine_rad_s",
 
 # ---------------------------------------------------------------------- worker (subprocess)
 def _worker(which: str, old_dir: str, scenario: str, engagements: int, out: str) -> None:
-    if which == "old":
-        sys.path.insert(0, old_dir)
-    sys.path.insert(1 if which == "old" else 0, str(REPO))
-    if which == "old" and os.path.exists(os.path.join(old_dir, "clutch_model.py")):
-        import importlib.util
-        import clutch_plant
-        spec = importlib.util.spec_from_file_location("clutch_plant.clutch_model",
-                                                      os.path.join(old_dir, "clutch_model.py"))
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["clutch_plant.clutch_model"] = mod
-        spec.loader.exec_module(mod)
-        clutch_plant.clutch_model = mod
+    # project imports here, after sys.path is set: ``old*`` imports the old tree
+    which, _, backend = which.partition(":")       # old:python, old:codegen: that backend
+    sys.path.insert(0, old_dir if which == "old" else str(REPO))
     import clutch_tcu
     from clutch_plant.lumped_thermal import LumpedThermalModel
     from clutch_plant.scenario import load_scenario, scenario_plant_params
     from clutch_sim.simulator import simulate
     from clutch_tcu import mmpc
+    from clutch_tcu.tcu_params import load_tcu_params
 
     assert Path(clutch_tcu.__file__).resolve().parent.parent == (
         Path(old_dir).resolve() if which == "old" else REPO), clutch_tcu.__file__
     sc = load_scenario(scenario)
     pp = scenario_plant_params(sc)
-    ctrl = mmpc.MmpcController(sc, pp, load_tcu_params())
+    tp = load_tcu_params()
+    if which in ("python", "codegen"):
+        backend = which
+    if backend and hasattr(tp.osqp, "backend"):
+        import dataclasses
+        tp = dataclasses.replace(tp, osqp=dataclasses.replace(tp.osqp, backend=backend))
+    ctrl = mmpc.MmpcController(sc, pp, tp)
+    if which == "codegen":
+        assert {m.osqp.kind for m in ctrl.bank.members.values()} == {"codegen"}
     iters, oks, cpu, wall = [], [], [], []
     orig = ctrl.bank.step
     orig_reset = ctrl.reset
@@ -96,14 +101,18 @@ def _worker(which: str, old_dir: str, scenario: str, engagements: int, out: str)
 
 
 def _old_package(old_dir: str, tmp: str) -> str:
-    """Copy of the old controller modules as package ``clutch_tcu_old`` (imports of the
-    modules this work changes renamed; interface/tcu_params stay the live ones)."""
+    """Copy of the old ``clutch_tcu`` as package ``clutch_tcu_old`` (its imports of its own
+    modules renamed; ``tcu_params`` stays the live one: the live config/tcu.yaml)."""
     dst = Path(tmp) / "clutch_tcu_old"
     dst.mkdir()
     (dst / "__init__.py").write_text("")
-    for name in ("mmpc", "qp", "linearize", "references"):
+    names = sorted(p.stem for p in (Path(old_dir) / "clutch_tcu").glob("*.py")
+                   if p.stem not in ("__init__", "tcu_params"))
+    for c in (Path(old_dir) / "clutch_tcu").glob("*.c"):     # the codegen shim
+        shutil.copy(c, dst / c.name)
+    for name in names:
         src = (Path(old_dir) / "clutch_tcu" / f"{name}.py").read_text()
-        for m in ("mmpc", "qp", "linearize", "references"):
+        for m in names:
             src = src.replace(f"from clutch_tcu.{m} import", f"from clutch_tcu_old.{m} import")
         (dst / f"{name}.py").write_text(src)
     return tmp
@@ -151,6 +160,7 @@ def paired_timing(old_dir: str, engagements: int, tmp: str):
 def _paired_again(engagements: int):
     """:func:`paired_timing` once the old package is importable (later loops)."""
     import clutch_tcu_old.mmpc as old_mmpc
+    from clutch_tcu.tcu_params import load_tcu_params
     from clutch_plant.lumped_thermal import LumpedThermalModel
     from clutch_plant.scenario import load_scenario, scenario_plant_params
     from clutch_sim.simulator import simulate
@@ -187,38 +197,45 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="paired timing loops (0: none)")
     ap.add_argument("--separate", type=int, default=0, help="old/new separate-process timing pairs")
     ap.add_argument("--json", help="write the figures here")
-    ap.add_argument("--worker", choices=("old", "new"), help=argparse.SUPPRESS)
+    ap.add_argument("--worker", choices=("old", "old:python", "old:codegen", "python", "codegen", "new"),
+                    help=argparse.SUPPRESS)
     ap.add_argument("--scenario", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
         _worker(args.worker, args.old, args.scenario, args.engagements, args.out)
         return 0
-    if not (Path(args.old) / "clutch_tcu" / "mmpc.py").exists():
-        print(f"--old {args.old}: no clutch_tcu/mmpc.py there", file=sys.stderr)
+    if not (Path(args.old) / "clutch_tcu" / "mmpc.py").exists() or not (Path(args.old) / "config").is_dir():
+        print(f"--old {args.old}: not a source tree (clutch_tcu/mmpc.py and config/ expected; "
+              "git worktree add --detach DIR <commit>)", file=sys.stderr)
         return 2
     report = {"equivalence": {}, "timing": {}}
-    worst = 0.0
     with tempfile.TemporaryDirectory() as tmp:
-        print(f"[1] equivalence old ({args.old}) vs new ({REPO}), x {args.engagements} engagements")
+        print(f"[1] equivalence: old ({args.old}) vs this tree ({REPO}) with osqp.backend python "
+              f"and codegen, x {args.engagements} engagements (load {os.getloadavg()[0]:.2f})")
+        worst = {"python": 0.0, "codegen": 0.0}
         for scn in [s for s in args.scenarios.split(",") if s]:
-            a = _run("old", args.old, scn, args.engagements, tmp)
-            b = _run("new", args.old, scn, args.engagements, tmp)
-            row = {}
-            for k in COMPARED + ("iterations", "ok"):
-                if a[k].shape != b[k].shape:
-                    row[k] = {"abs": float("inf"), "rel": float("inf")}
-                    continue
-                d = np.abs(a[k] - b[k])
-                d[np.isnan(a[k]) & np.isnan(b[k])] = 0.0
-                scale = np.maximum(np.abs(a[k]), 1e-300)
-                row[k] = {"abs": float(d.max()), "rel": float((d / scale).max())}
-            report["equivalence"][scn] = row
-            worst = max(worst, max(v["abs"] for v in row.values()))
-            print(f"  {scn}: {len(a['cpu_s'])} steps; max |new - old|: "
-                  + ", ".join(f"{k} {v['abs']:.3g}" for k, v in row.items()))
-        print(f"  worst max |difference| over all: {worst:.3g}"
-              + ("  (bit-identical)" if worst == 0.0 else ""))
+            for which in ("python", "codegen"):
+                # like with like: the old tree with the same osqp.backend (a tree without
+                # the setting runs its own solver path)
+                a = _run(f"old:{which}", args.old, scn, args.engagements, tmp)
+                b = _run(which, args.old, scn, args.engagements, tmp)
+                row = {}
+                for k in COMPARED + ("iterations", "ok"):
+                    if a[k].shape != b[k].shape:
+                        row[k] = {"abs": float("inf"), "rel": float("inf")}
+                        continue
+                    d = np.abs(a[k] - b[k])
+                    d[np.isnan(a[k]) & np.isnan(b[k])] = 0.0
+                    scale = np.maximum(np.abs(a[k]), 1e-300)
+                    row[k] = {"abs": float(d.max()), "rel": float((d / scale).max())}
+                report["equivalence"][f"{scn}/{which}"] = row
+                worst[which] = max(worst[which], max(v["abs"] for k, v in row.items() if k != "iterations"))
+                print(f"  {scn} {which} vs old: {len(a['cpu_s'])} steps; max |difference|: "
+                      + ", ".join(f"{k} {v['abs']:.3g}" for k, v in row.items()))
+        for which, w in worst.items():
+            print(f"  {which} vs old, worst max |difference| (iterations aside): {w:.3g}"
+                  + ("  (bit-identical)" if w == 0.0 else ""))
 
         if args.repeat > 0:
             n = args.time_engagements

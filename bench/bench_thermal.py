@@ -22,6 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from clutch_core import jit  # noqa: E402
 from clutch_thermal import make_model  # noqa: E402
 from clutch_cli.thermal import run_flux  # noqa: E402
 from clutch_thermal.fe import FullThermalModel, assemble_contact_pair  # noqa: E402
@@ -176,14 +177,27 @@ def _bench(a) -> int:
         for v in fl["launch1"]["q"][:n25]:
             m.step(v)
         plot_field(m.field(), out / "launch1_field_25p3s.png", "launch 1: temperature field at t = 25.3 s")
-    # interleaved repeats (same machine load for both), min of each
-    tfs, trs = [], []
+    # the ROM step's compiled mat-vec (rom.kernel: numba), when numba imports
+    rom_nb = None
+    if jit.numba_module() is not None:
+        p_nb = dc.replace(p, rom=dc.replace(p.rom, kernel="numba"))
+        rom_nb = ReducedThermalModel.build(p_nb, radii, dt, system=dc.replace(sys_, params=p_nb))
+        rom_nb.step(0.0)
+    # interleaved repeats (same machine load for all), min of each
+    tfs, trs, tns = [], [], []
     for _ in range(5):
         tfs.append(timed(full, q1, 1))
         trs.append(timed(rom, q1, 1))
+        if rom_nb is not None:
+            tns.append(timed(rom_nb, q1, 1))
     tf, tr = min(tfs), min(trs)
     print(f"step cost repeats: full {np.round(np.array(tfs) * 1e6, 1).tolist()} us, ROM {np.round(np.array(trs) * 1e6, 2).tolist()} us")
-    print(f"step cost: full {tf * 1e6:.1f} us ({sys_.n} dofs), ROM {tr * 1e6:.2f} us (order {rom.order}), ratio {tf / tr:.1f}x")
+    print(f"step cost: full {tf * 1e6:.1f} us ({sys_.n} dofs), ROM {tr * 1e6:.2f} us (order {rom.order}, kernel "
+          f"{rom.kernel}), ratio {tf / tr:.1f}x")
+    if rom_nb is not None:
+        err_nb = float(np.abs(run_flux(rom_nb, q1) - run_flux(rom, q1)).max())
+        print(f"ROM step, compiled mat-vec (rom.kernel numba): {min(tns) * 1e6:.2f} us, numpy / numba "
+              f"{tr / min(tns):.2f}x; outputs differ by {err_nb:.1e} K")
     print(f"full launch 1 x{a.engagements}: {tf * len(q1):.3f} s wall for {len(q1) * dt:.1f} s simulated")
     print(f"ROM worst error over manoeuvres: {worst:.4f} K (POD: {worst_pod:.4f} K)")
     report.update(full_step_us=tf * 1e6, rom_step_us=tr * 1e6, ratio=tf / tr, rom_order=rom.order,

@@ -17,14 +17,22 @@ Chain (paper section 2, symbols as in eq. (3))::
   the data sheet gives no data and the friction is taken as at 100 degC; above 350
   degC the facing is destroyed and the last value is held).  An optional extra linear
   fade ``fade_per_k * max(0, theta - fade_onset_k)`` (nominal 0) is the diagnosis hook.
+* Correction curves (diagnosis hooks, nominal zero = none): piecewise-linear tables over
+  temperature, end values held (like the Figure 2 table), ``c(theta) = interp(theta, knots,
+  values)``: ``friction.f_corr_*`` is added to f(theta_cm), ``cushion.load_corr_*`` scales the
+  clamp load by ``1 + c(theta_cs)``, ``clutch.touch_corr_*`` is added to the kiss point
+  (over theta_cs).  ``clutch diagnose`` fits them as monotone splines (any shape of a fade,
+  a softening or a drift) and writes the fitted tables into the extended parameter file.
   mu is bounded below by ``friction.mu_floor``.
 * ``g(u) = c1 u + c2 u^2 + c3 u^3`` (progressive, g(0) = 0, g(1) = 1): *open* at
   ``delta_f = 0`` (cushion uncompressed), *closed* at ``delta_f = delta_closed``
   (fully compressed; further bearing travel does not move the plate, the clamp load is
   the diaphragm spring's).  ``s(theta) = max(s_min, 1 - k_soft (theta - theta_ref))``
-  softens the load with temperature (Figure 4 trend).
+  softens the load with temperature (Figure 4 trend); the load is ``F_closed s(theta) (1 + c(theta))``
+  with the correction curve above.
 * x_pp depends on theta_cs through the kiss point, which drifts with the thermal
-  expansion of the cushion/plate stack: ``x_kiss = touch_point + offset + drift (theta_cs - theta_ref)``.
+  expansion of the cushion/plate stack: ``x_kiss = touch_point + offset + drift (theta_cs - theta_ref)
+  + c_touch(theta_cs)``.
 * Eq. (2) holds for strictly positive slip.  When locked, the clutch transmits the
   torque the driveline needs up to the *static* capacity, taken as eq. (3) with the
   plateau coefficient ``mu_inf`` of eq. (1) (the v_s -> inf limit of eq. (2), the
@@ -32,6 +40,8 @@ Chain (paper section 2, symbols as in eq. (3))::
   lock-up only at a zero crossing of the slip (:mod:`clutch_plant.plant`) this keeps
   the lock/slip switching free of chattering.
 
+The scalar formulas live in :mod:`clutch_plant.kernels` (plain Python, also compiled by numba
+for the plant's sub-step); :class:`ClutchModel` calls them.
 Two forms of the same equations: :class:`ClutchModel` for floats (the plant's inner loop and
 the controllers) and :class:`ClutchModelArray` for numpy arrays, where the diagnosis hooks
 (:data:`ARRAY_OVERRIDES`: fade, softening, kiss-point offset/drift, mu_delta, v*, beta, ...)
@@ -45,10 +55,9 @@ open/closed ends and the table knots).
 
 from __future__ import annotations
 
-import bisect
-import math
-
 import numpy as np
+
+from clutch_plant import kernels as K
 
 __all__ = [
     "ClutchModel", "model_for", "mean_radius_m", "facing_area_m2", "f_theta",
@@ -56,8 +65,33 @@ __all__ = [
     "cushion_deflection_m", "pressure_plate_position_m", "kiss_point_m",
     "clamp_force_n", "clutch_torque_capacity_nm", "static_torque_capacity_nm",
     "actuator_position_for_torque_m", "touch_point_actuator_m", "closed_actuator_m",
-    "ARRAY_OVERRIDES", "ClutchModelArray",
+    "ARRAY_OVERRIDES", "ClutchModelArray", "curve_value",
 ]
+
+
+def curve_value(temp_k: float, knots, values) -> float:
+    """Piecewise-linear correction curve at ``temp_k``, end values held (scalar form: the
+    kernels' table rule :func:`clutch_plant.kernels.interp`)."""
+    return K.interp(knots, values, temp_k)
+
+
+def curve_value_array(temp_k, knots, values):
+    """Array form of :func:`curve_value`: ``values`` (K,) or (..., K) (one curve per leading index,
+    e.g. (B, K) per batch row or (B, 1, K) against states (n,)), broadcast against ``temp_k``."""
+    knots = np.asarray(knots, float)
+    values = np.asarray(values, float)
+    if values.ndim == 1:
+        return np.interp(temp_k, knots, values)
+    t = np.asarray(temp_k, float)
+    lead = np.broadcast_shapes(t.shape, values.shape[:-1])
+    t = np.broadcast_to(t, lead)
+    values = np.broadcast_to(values, lead + values.shape[-1:])
+    i = np.clip(np.searchsorted(knots, t, side="right"), 1, knots.size - 1)
+    t0, t1 = knots[i - 1], knots[i]
+    v0 = np.take_along_axis(values, (i - 1)[..., None], -1)[..., 0]
+    v1 = np.take_along_axis(values, i[..., None], -1)[..., 0]
+    w = np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
+    return v0 + (v1 - v0) * w
 
 
 class ClutchModel:
@@ -89,121 +123,62 @@ class ClutchModel:
         self.k_soft = cu.softening_per_k
         self.soft_ref = cu.softening_ref_temp_k
         self.soft_min = cu.softening_min
+        self.f_corr = (tuple(fr.f_corr_temp_k), tuple(fr.f_corr_value))
+        self.load_corr = (tuple(cu.load_corr_temp_k), tuple(cu.load_corr_value))
+        self.touch_corr = (tuple(cl.touch_corr_temp_k), tuple(cl.touch_corr_m))
+        self.f_corr_on = any(v != 0.0 for v in fr.f_corr_value)
+        self.load_corr_on = any(v != 0.0 for v in cu.load_corr_value)
+        self.touch_corr_on = any(v != 0.0 for v in cl.touch_corr_m)
 
-    # --- eq. (1)-(2) ----------------------------------------------------------------
+        self._cp = K.clutch_params(params)
+        self._ts, self._fs = self.table_t, self.table_f
+
+    # --- eq. (1)-(2): the formulas live in clutch_plant.kernels (one home, also compiled) ----
     def f_theta(self, temp_k: float) -> float:
-        ts, fs = self.table_t, self.table_f
-        if temp_k <= ts[0]:
-            f = fs[0]
-        elif temp_k >= ts[-1]:
-            f = fs[-1]
-        else:
-            i = bisect.bisect_right(ts, temp_k)
-            t0, t1 = ts[i - 1], ts[i]
-            f = fs[i - 1] + (fs[i] - fs[i - 1]) * (temp_k - t0) / (t1 - t0)
-        if temp_k > self.fade_onset:
-            f -= self.fade_per_k * (temp_k - self.fade_onset)
-        return f
+        return K.f_theta(self._cp, self._ts, self._fs, temp_k)
 
     def mu_inf(self, pressure_pa: float, temp_k: float) -> float:
-        mu = self.alpha + self.beta * pressure_pa / self.p0 + self.f_theta(temp_k)
-        return mu if mu > self.mu_floor else self.mu_floor
+        return K.mu_inf(self._cp, self._ts, self._fs, pressure_pa, temp_k)
 
     def mu(self, sliding_speed_m_s: float, pressure_pa: float, temp_k: float) -> float:
-        v = abs(sliding_speed_m_s)
-        mu = (self.alpha + self.beta * pressure_pa / self.p0 + self.f_theta(temp_k)
-              + self.mu_delta * (math.tanh(v / self.v_star) - 1.0))
-        return mu if mu > self.mu_floor else self.mu_floor
+        return K.mu(self._cp, self._ts, self._fs, sliding_speed_m_s, pressure_pa, temp_k)
 
     # --- section 2.2: lever, kiss point, cushion ----------------------------------------
     def x_pp(self, y_m: float) -> float:
         return y_m / self.lever
 
     def kiss(self, cushion_temp_k: float) -> float:
-        return self.kiss0 + self.kiss_drift * (cushion_temp_k - self.kiss_ref)
+        return K.kiss(self._cp, cushion_temp_k)
 
     def deflection(self, y_m: float, cushion_temp_k: float) -> float:
-        d = y_m / self.lever - self.kiss(cushion_temp_k)
-        if d <= 0.0:
-            return 0.0
-        return d if d < self.d_closed else self.d_closed
+        return K.deflection(self._cp, y_m, cushion_temp_k)
 
     def softening(self, cushion_temp_k: float) -> float:
-        s = 1.0 - self.k_soft * (cushion_temp_k - self.soft_ref)
-        return s if s > self.soft_min else self.soft_min
+        return K.softening(self._cp, cushion_temp_k)
 
     def cushion_force(self, deflection_m: float, cushion_temp_k: float) -> float:
-        if deflection_m <= 0.0:
-            return 0.0
-        u = deflection_m / self.d_closed
-        if u > 1.0:
-            u = 1.0
-        return self.f_closed * self.softening(cushion_temp_k) * u * (self.c1 + u * (self.c2 + u * self.c3))
+        return K.cushion_force(self._cp, deflection_m, cushion_temp_k)
 
     def force(self, y_m: float, cushion_temp_k: float) -> float:
-        return self.cushion_force(self.deflection(y_m, cushion_temp_k), cushion_temp_k)
+        return K.force(self._cp, y_m, cushion_temp_k)
 
     # --- eq. (3) ------------------------------------------------------------------
     def capacity(self, y_m: float, cushion_temp_k: float, facing_temp_k: float, slip_rad_s: float) -> float:
-        f = self.force(y_m, cushion_temp_k)
-        if f <= 0.0:
-            return 0.0
-        return self.n * self.mu(self.rm * slip_rad_s, f / self.area, facing_temp_k) * self.rm * f
+        return K.capacity(self._cp, self._ts, self._fs, y_m, cushion_temp_k, facing_temp_k, slip_rad_s)
 
     def static_capacity(self, y_m: float, cushion_temp_k: float, facing_temp_k: float) -> float:
-        f = self.force(y_m, cushion_temp_k)
-        if f <= 0.0:
-            return 0.0
-        return self.n * self.mu_inf(f / self.area, facing_temp_k) * self.rm * f
+        return K.static_capacity(self._cp, self._ts, self._fs, y_m, cushion_temp_k, facing_temp_k)
 
     def capacity_and_slope(self, y_m, cushion_temp_k, facing_temp_k, slip_rad_s):
         """(T_cap, dT_cap/d|slip|): the slope is what the plant treats implicitly."""
-        f = self.force(y_m, cushion_temp_k)
-        if f <= 0.0:
-            return 0.0, 0.0
-        x = self.rm * abs(slip_rad_s) / self.v_star
-        th = math.tanh(x)
-        mu = (self.alpha + self.beta * f / (self.area * self.p0) + self.f_theta(facing_temp_k)
-              + self.mu_delta * (th - 1.0))
-        k = self.n * self.rm * f
-        if mu <= self.mu_floor:
-            return k * self.mu_floor, 0.0
-        return k * mu, k * self.mu_delta * (1.0 - th * th) * self.rm / self.v_star
+        return K.capacity_and_slope(self._cp, self._ts, self._fs, y_m, cushion_temp_k, facing_temp_k, slip_rad_s)
 
     # --- inverse: bearing position for a wanted torque --------------------------------
     def position_for_torque(self, torque_nm: float, cushion_temp_k: float, facing_temp_k: float,
                             slip_rad_s: float) -> float:
         """Smallest y with capacity(y) = torque (clipped to [kiss point, closed])."""
-        y_kiss = self.lever * self.kiss(cushion_temp_k)
-        if torque_nm <= 0.0:
-            return y_kiss
-        # T = n R_m F (a + b F): quadratic in F for the mu of eq. (2) at this slip
-        a = (self.alpha + self.f_theta(facing_temp_k)
-             + self.mu_delta * (math.tanh(self.rm * abs(slip_rad_s) / self.v_star) - 1.0))
-        b = self.beta / (self.area * self.p0)
-        c = torque_nm / (self.n * self.rm)
-        if abs(b) < 1e-15:
-            force = c / a if a > 0 else self.f_closed
-        else:
-            disc = a * a + 4.0 * b * c
-            force = (-a + math.sqrt(disc)) / (2.0 * b) if disc >= 0 else self.f_closed
-        s = self.softening(cushion_temp_k)
-        target = force / (self.f_closed * s)
-        if target >= 1.0:
-            return y_kiss + self.lever * self.d_closed
-        # Newton on g(u) = target (g monotone, convex, g(0)=0, g(1)=1)
-        c1, c2, c3 = self.c1, self.c2, self.c3
-        u = target if target > 0 else 0.0
-        for _ in range(8):
-            g = u * (c1 + u * (c2 + u * c3)) - target
-            dg = c1 + u * (2.0 * c2 + 3.0 * u * c3)
-            du = g / dg
-            u -= du
-            if u < 0.0:
-                u = 0.0
-            if abs(du) < 1e-12:
-                break
-        return y_kiss + self.lever * self.d_closed * u
+        return K.position_for_torque(self._cp, self._ts, self._fs, torque_nm, cushion_temp_k, facing_temp_k,
+                                     slip_rad_s)
 
 
 _CACHE: dict[int, ClutchModel] = {}
@@ -309,6 +284,9 @@ ARRAY_OVERRIDES = {
     "v_star_m_s": "friction", "fade_onset_k": "friction", "fade_per_k": "friction", "mu_floor": "friction",
     "touch_offset_m": "clutch", "touch_drift_m_per_k": "clutch",
     "closed_force_n": "cushion", "softening_per_k": "cushion",
+    # correction curves: knots (K,) shared by the batch, values (K,) or (B, K) one curve per row
+    "f_corr_temp_k": "friction", "f_corr_value": "friction", "touch_corr_temp_k": "clutch", "touch_corr_m": "clutch",
+    "load_corr_temp_k": "cushion", "load_corr_value": "cushion",
 }
 
 
@@ -336,6 +314,13 @@ class ClutchModelArray:
                 return np.asarray(ov[name], float)
             return float(getattr(getattr(params, ARRAY_OVERRIDES[name]), name))
 
+        def curve(knots, values):
+            k = np.asarray(ov[knots] if knots in ov else getattr(getattr(params, ARRAY_OVERRIDES[knots]), knots),
+                           float)
+            v = np.asarray(ov[values] if values in ov else getattr(getattr(params, ARRAY_OVERRIDES[values]), values),
+                           float)
+            return (k, v) if np.any(v != 0.0) else None
+
         fr, cl, cu = params.friction, params.clutch, params.cushion
         self.params = params
         self.alpha = g("alpha")
@@ -361,11 +346,17 @@ class ClutchModelArray:
         self.k_soft = g("softening_per_k")
         self.soft_ref = cu.softening_ref_temp_k
         self.soft_min = cu.softening_min
+        self.f_corr = curve("f_corr_temp_k", "f_corr_value")
+        self.load_corr = curve("load_corr_temp_k", "load_corr_value")
+        self.touch_corr = curve("touch_corr_temp_k", "touch_corr_m")
 
     # --- eq. (1)-(2) ----------------------------------------------------------------
     def f_theta(self, temp_k):
         f = np.interp(temp_k, self.table_t, self.table_f)
-        return f - self.fade_per_k * np.maximum(temp_k - self.fade_onset, 0.0)
+        f = f - self.fade_per_k * np.maximum(temp_k - self.fade_onset, 0.0)
+        if self.f_corr is not None:
+            f = f + curve_value_array(temp_k, *self.f_corr)
+        return f
 
     def mu_inf(self, pressure_pa, temp_k):
         return np.maximum(self.alpha + self.beta * pressure_pa / self.p0 + self.f_theta(temp_k), self.mu_floor)
@@ -378,13 +369,19 @@ class ClutchModelArray:
 
     # --- section 2.2: lever, kiss point, cushion ----------------------------------------
     def kiss(self, cushion_temp_k):
-        return self.kiss0 + self.kiss_drift * (cushion_temp_k - self.kiss_ref)
+        k = self.kiss0 + self.kiss_drift * (cushion_temp_k - self.kiss_ref)
+        if self.touch_corr is not None:
+            k = k + curve_value_array(cushion_temp_k, *self.touch_corr)
+        return k
 
     def deflection(self, y_m, cushion_temp_k):
         return np.clip(y_m / self.lever - self.kiss(cushion_temp_k), 0.0, self.d_closed)
 
     def softening(self, cushion_temp_k):
-        return np.maximum(1.0 - self.k_soft * (cushion_temp_k - self.soft_ref), self.soft_min)
+        s = np.maximum(1.0 - self.k_soft * (cushion_temp_k - self.soft_ref), self.soft_min)
+        if self.load_corr is not None:
+            s = s * (1.0 + curve_value_array(cushion_temp_k, *self.load_corr))
+        return s
 
     def cushion_force(self, deflection_m, cushion_temp_k):
         u = np.clip(deflection_m / self.d_closed, 0.0, 1.0)

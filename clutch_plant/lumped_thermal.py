@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from clutch_core import jit
 from clutch_core.interface import ThermalState
+from clutch_plant import kernels as K
 
 __all__ = ["LumpedThermalModel"]
 
@@ -36,7 +38,7 @@ class LumpedThermalModel:
 
     kind = "lumped"
 
-    def __init__(self, params, dt_s: float):
+    def __init__(self, params, dt_s: float, kernel: str | None = None):
         if not dt_s > 0.0:
             raise ValueError("dt_s must be > 0")
         p = params.lumped_thermal
@@ -54,26 +56,28 @@ class LumpedThermalModel:
         ainv = np.linalg.inv(a)
         # factor once: T_new = M T_old + u q + w T_amb (plain floats for the step)
         m = ainv @ np.diag(c / dt_s)
-        self._m = tuple(tuple(float(v) for v in row) for row in m)
-        self._u = tuple(float(v) for v in ainv[:, 0] * self.area_m2)
-        self._w = tuple(float(v) for v in ainv @ np.array([0.0, hb, hc]))
+        self.kernel = jit.resolve(params.sim.kernel if kernel is None else kernel, "sim.kernel")
+        self._pure = self.kernel != "numba"
+        seq = tuple if self._pure else np.array
+        self._m = seq([float(v) for v in m.ravel()])
+        self._u = seq([float(v) for v in ainv[:, 0] * self.area_m2])
+        self._w = seq([float(v) for v in ainv @ np.array([0.0, hb, hc])])
+        self._step = K.lumped_step if self._pure else jit.compiled(K.lumped_step_entry)
         self.capacity_j_k = tuple(float(v) for v in c)
         self.reset()
 
     def reset(self) -> None:
-        self._t = [self.t_init, self.t_init, self.t_init]
+        self._t = [self.t_init] * 3 if self._pure else np.full(3, float(self.t_init))
 
     def step(self, heat_flux_w_m2: float) -> ThermalState:
         """Advance ``dt_s`` with the mean flux per contact pair over the step [W/m^2]."""
-        t0, t1, t2 = self._t
-        m, u, w, ta, q = self._m, self._u, self._w, self.t_amb, heat_flux_w_m2
-        self._t = [m[r][0] * t0 + m[r][1] * t1 + m[r][2] * t2 + u[r] * q + w[r] * ta for r in range(3)]
+        self._step(self._m, self._u, self._w, self.t_amb, self._t, float(heat_flux_w_m2))
         return self.state()
 
     def state(self) -> ThermalState:
-        ti, _, tc = self._t
+        ti, _, tc = self._t if self._pure else self._t.tolist()
         return ThermalState(ti, ti, ti, tc, tc, tc)
 
     def stored_heat_j(self) -> float:
         """Heat stored above ambient [J] (for energy checks)."""
-        return sum(c * (t - self.t_amb) for c, t in zip(self.capacity_j_k, self._t))
+        return float(sum(c * (t - self.t_amb) for c, t in zip(self.capacity_j_k, self._t)))

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from clutch_core.config import config_dir, load_section, param
+from clutch_core.jit import KERNEL_CHOICES
 from clutch_core.geometry import FacingRadii, annulus_area_m2, uniform_pressure_mean_radius_m
 from clutch_core.units import c_to_k
 
@@ -36,12 +37,25 @@ def _increasing(name: str, xs) -> None:
             raise ValueError(f"{name}: must be strictly increasing")
 
 
+def _curve(prefix: str, temps, values) -> None:
+    """A correction curve (diagnosis hook): >= 2 increasing knots, one value per knot."""
+    if len(temps) < 2:
+        raise ValueError(f"{prefix}_temp_c: needs >= 2 knots")
+    _increasing(f"{prefix}_temp_c", temps)
+    if len(values) != len(temps):
+        raise ValueError(f"{prefix}_{'m' if prefix == 'touch_corr' else 'value'}: needs one entry per knot of "
+                         f"{prefix}_temp_c")
+
+
 @dataclass(frozen=True)
 class SimParams:
     substep_s: float = param("s", "plant integration sub-step (fixed)", 1e-4, 0.01)
     control_period_s: float = param("s", "controller / thermal observer period (MPC sample time)", 1e-3, 0.1)
+    kernel: str = param("-", "the plant's sub-step kernel: auto | python | numba (clutch_core.jit)")
 
     def _validate(self) -> None:
+        if self.kernel not in KERNEL_CHOICES:
+            raise ValueError(f"kernel: must be one of {', '.join(KERNEL_CHOICES)}, got {self.kernel!r}")
         n = self.control_period_s / self.substep_s
         if abs(n - round(n)) > 1e-9 or round(n) < 1:
             raise ValueError("substep_s: control_period_s must be an integer multiple of substep_s")
@@ -68,17 +82,26 @@ class FrictionParams:
                                    "threshold)", 200.0, 900.0)
     fade_per_k: float = param("1/K", "extra linear fade of f above fade_onset_k (nominal 0)", 0.0, 0.05)
     mu_floor: float = param("-", "lower bound of mu (eq. (2) is kept non-negative)", 0.0, 0.2)
+    f_corr_temp_c: tuple[float, ...] = param("degC", "knots of the correction curve of f(theta) (diagnosis hook)",
+                                             -50.0, 600.0)
+    f_corr_value: tuple[float, ...] = param("-", "correction added to f(theta) at the knots (nominal 0: none)",
+                                            -1.0, 1.0)
 
     def _validate(self) -> None:
         if len(self.f_table_temp_c) != len(self.f_table_value) or len(self.f_table_temp_c) < 2:
             raise ValueError("f_table_value: needs as many (>= 2) entries as f_table_temp_c")
         _increasing("f_table_temp_c", self.f_table_temp_c)
+        _curve("f_corr", self.f_corr_temp_c, self.f_corr_value)
         if not self.critical_temp_k > self.fade_onset_k:
             raise ValueError("critical_temp_k: must be above fade_onset_k")
 
     @property
     def f_table_temp_k(self) -> tuple[float, ...]:
         return tuple(c_to_k(t) for t in self.f_table_temp_c)
+
+    @property
+    def f_corr_temp_k(self) -> tuple[float, ...]:
+        return tuple(c_to_k(t) for t in self.f_corr_temp_c)
 
 
 
@@ -92,10 +115,18 @@ class ClutchGeometry:
     touch_offset_m: float = param("m", "kiss-point offset (wear / diagnosis hook, nominal 0)", -0.005, 0.005)
     touch_drift_m_per_k: float = param("m/K", "kiss-point drift with cushion temperature (thermal expansion)", -1e-5, 1e-5)
     touch_ref_temp_k: float = param("K", "temperature at which the kiss point is touch_point_m + offset", 200.0, 400.0)
+    touch_corr_temp_c: tuple[float, ...] = param("degC", "knots of the kiss-point correction curve over the cushion "
+                                                 "temperature (diagnosis hook)", -50.0, 600.0)
+    touch_corr_m: tuple[float, ...] = param("m", "kiss-point offset at the knots (nominal 0: none)", -0.005, 0.005)
 
     def _validate(self) -> None:
         if not self.r_outer_m > self.r_inner_m:
             raise ValueError("r_outer_m: must be larger than r_inner_m (inverted radii?)")
+        _curve("touch_corr", self.touch_corr_temp_c, self.touch_corr_m)
+
+    @property
+    def touch_corr_temp_k(self) -> tuple[float, ...]:
+        return tuple(c_to_k(t) for t in self.touch_corr_temp_c)
 
     @property
     def area_m2(self) -> float:
@@ -120,8 +151,17 @@ class CushionParams:
     softening_per_k: float = param("1/K", "relative load loss per K of cushion temperature (Figure 4)", 0.0, 0.01)
     softening_ref_temp_k: float = param("K", "temperature of the nominal characteristic", 200.0, 400.0)
     softening_min: float = param("-", "lowest load factor (softening saturates)", 0.05, 1.0)
+    load_corr_temp_c: tuple[float, ...] = param("degC", "knots of the clamp-load correction curve over the cushion "
+                                                "temperature (diagnosis hook)", -50.0, 600.0)
+    load_corr_value: tuple[float, ...] = param("-", "relative clamp-load correction at the knots: load x (1 + c) "
+                                               "(nominal 0: none)", -0.95, 1.0)
+
+    @property
+    def load_corr_temp_k(self) -> tuple[float, ...]:
+        return tuple(c_to_k(t) for t in self.load_corr_temp_c)
 
     def _validate(self) -> None:
+        _curve("load_corr", self.load_corr_temp_c, self.load_corr_value)
         s = self.shape_c1 + self.shape_c2 + self.shape_c3
         if abs(s - 1.0) > 1e-6:
             raise ValueError(f"shape_c3: shape_c1 + shape_c2 + shape_c3 must be 1 (is {s:g})")

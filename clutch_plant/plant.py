@@ -44,19 +44,33 @@ through neutral (the drive-shaft spring unloads: shift loss) and is engaged afte
 synchronizer with constant torque ``sync_torque_nm`` matches the disc speed to the
 wheel speed (momentum-conserving merge).
 
-Pure Python floats inside (no numpy per step): the batch simulator needs >= 200x real time.
+The sub-step itself is :func:`clutch_plant.kernels.command_step` / ``replay_step`` (one
+plain-Python source): run as Python or compiled by numba, chosen by ``sim.kernel`` of
+``config/plant.yaml`` (``auto | python | numba``, :mod:`clutch_core.jit`); the two are tested
+equal (``test/test_plant_kernels.py``).  :class:`Plant` keeps the state in one flat
+sequence (``kernels.S_*``) and exposes it as attributes.
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 
-from clutch_plant.clutch_model import model_for
+import numpy as np
+
+from clutch_core import jit
 from clutch_core.geometry import heat_flux_per_pair_w_m2
 from clutch_core.interface import ClutchTemps, PlantCommand, PlantOutput, TcuMeasurement
+from clutch_plant import kernels as K
+from clutch_plant.clutch_model import model_for
+from clutch_plant.kernels import locked_step, slip_step, slip_step_geared
 
 __all__ = ["Plant", "road_load_force_n", "road_load_slope_n_s_m", "slip_step", "locked_step", "slip_step_geared"]
+
+
+def _road_consts(vehicle, grade_rad: float):
+    """(m g, rho c_dA / 2, c_rr, cos(grade), sin(grade)) of the road load."""
+    return (vehicle.mass_kg * vehicle.gravity_m_s2, 0.5 * vehicle.air_density_kg_m3 * vehicle.drag_area_m2,
+            vehicle.rolling_coeff, math.cos(grade_rad), math.sin(grade_rad))
 
 
 def road_load_force_n(v_m_s, vehicle, grade_rad: float = 0.0):
@@ -66,18 +80,16 @@ def road_load_force_n(v_m_s, vehicle, grade_rad: float = 0.0):
     (the T_r of the module docstring divided by r; tanh regularises the sign of the
     rolling resistance at rest).  ``v_m_s``: vehicle speed [m/s], a float (fast path,
     used by the plant every sub-step) or an array; ``vehicle``: ``PlantParams.vehicle``;
-    ``grade_rad``: road grade, positive uphill.  The one definition of the road load:
-    the baseline and mMPC controllers model it with this function.
+    ``grade_rad``: road grade, positive uphill.  The one definition of the road load
+    (:func:`clutch_plant.kernels.road_load`): the baseline and mMPC controllers model it with
+    this function.
     """
-    mg = vehicle.mass_kg * vehicle.gravity_m_s2
-    kd = 0.5 * vehicle.air_density_kg_m3 * vehicle.drag_area_m2
     if isinstance(v_m_s, (int, float)):
         th, av = math.tanh(v_m_s / vehicle.rolling_speed_eps_m_s), abs(v_m_s)
     else:
-        import numpy as np
         v_m_s = np.asarray(v_m_s, float)
         th, av = np.tanh(v_m_s / vehicle.rolling_speed_eps_m_s), np.abs(v_m_s)
-    return mg * (vehicle.rolling_coeff * th * math.cos(grade_rad) + math.sin(grade_rad)) + kd * v_m_s * av
+    return K.road_load(v_m_s, th, av, *_road_consts(vehicle, grade_rad))
 
 
 def road_load_slope_n_s_m(v_m_s, vehicle, grade_rad: float = 0.0):
@@ -88,96 +100,18 @@ def road_load_slope_n_s_m(v_m_s, vehicle, grade_rad: float = 0.0):
     if isinstance(v_m_s, (int, float)):
         th, av = math.tanh(v_m_s / eps), abs(v_m_s)
     else:
-        import numpy as np
         v_m_s = np.asarray(v_m_s, float)
         th, av = np.tanh(v_m_s / eps), np.abs(v_m_s)
     return vehicle.rolling_coeff * mg * math.cos(grade_rad) * (1.0 - th * th) / eps + 2.0 * kd * av
 
 
-def slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf):
-    """One implicit-midpoint step of the slipping driveline in gear (floats or numpy arrays).
+def _state_attr(index: int, kind=float):
+    def get(self):
+        return kind(self._s[index])
 
-    Engine inertia ``je``, disc + gearbox input ``j1``, vehicle side ``j2`` (at the wheels),
-    drive shaft stiffness ``k`` and damping ``c``, total ratio ``i``; the friction torque is
-    implicit through its slope: T_fc = t0 + kf * (slip_mid - slip_0), the midpoint
-    linearisation of eq. (3) in the slip speed.  Returns (T_fc, omega_c1, omega_w1,
-    shaft twist rate at the midpoint).  The geared part of :func:`slip_step`.
-    """
-    h = 0.5 * dt
-    c1 = k * h + c
-    x0 = wc0 / i - ww0
-    a11 = 1.0 + kf * h * (1.0 / je + 1.0 / j1)
-    a12 = -kf * h / (i * j1)
-    b1 = t0 + kf * h * te / je
-    a21 = -c1 * h / (i * j1)
-    a22 = 1.0 + c1 * h * (1.0 / (i * i * j1) + 1.0 / j2)
-    b2 = k * theta + c1 * (x0 + h * tr / j2)
-    det = a11 * a22 - a12 * a21
-    tf = (b1 * a22 - a12 * b2) / det
-    ts = (a11 * b2 - a21 * b1) / det
-    wc1 = wc0 + dt / j1 * (tf - ts / i)
-    ww1 = ww0 + dt / j2 * (ts - tr)
-    xm = 0.5 * (wc1 + wc0) / i - 0.5 * (ww1 + ww0)
-    return tf, wc1, ww1, xm
-
-
-def slip_step(te, tr, i, dt, je, j1, j2, k, c, we0, wc0, ww0, theta, t0, kf, tsy=0.0, it=0.0):
-    """One implicit-midpoint sub-step of the slipping clutch: engine and disc at two speeds.
-
-    The kernel of :class:`Plant` and of the diagnosis' batched replay: plain arithmetic, so
-    the states, inputs and clutch terms may be floats (the plant) or numpy arrays (one entry
-    per parameter set); the ratio ``i`` is a float.  Engine torque ``te``, road load ``tr``
-    (at the wheels), friction torque ``t0 + kf (slip_mid - slip_0)`` (``t0`` signed eq. (3)
-    capacity, ``kf`` its slope in |slip|, taken implicitly).  In gear (``i > 0``)
-    :func:`slip_step_geared`; in neutral (``i = 0``) the disc side is free but for the
-    synchronizer torque ``tsy`` towards the target ratio ``it`` (0 without synchronizer).
-    Returns (T_fc, omega_e1, omega_c1, omega_w1, shaft twist rate at the midpoint (0 in neutral)).
-    """
-    if i > 0.0:
-        tf, wc1, ww1, xm = slip_step_geared(te, tr, i, dt, je, j1, j2, k, c, wc0, ww0, theta, t0, kf)
-    else:
-        h = 0.5 * dt
-        tf = (t0 + kf * h * (te / je - tsy / j1)) / (1.0 + kf * h * (1.0 / je + 1.0 / j1))
-        wc1 = wc0 + dt / j1 * (tf + tsy)
-        ww1 = ww0 - dt / j2 * (tr + tsy * it)
-        xm = 0.0
-    we1 = we0 + dt / je * (te - tf)
-    return tf, we1, wc1, ww1, xm
-
-
-def locked_step(te, tr, i, dt, je, j1, j2, k, c, w0, ww0, theta, tsy=0.0, it=0.0):
-    """One implicit-midpoint sub-step of the locked clutch: one speed omega = omega_e = omega_c.
-
-    Same conventions as :func:`slip_step` (floats or numpy arrays; shared by :class:`Plant`
-    and the diagnosis' batched replay).  Returns (T_fc, omega_1, omega_w1, shaft twist rate at
-    the midpoint (0 in neutral)); T_fc is the torque the clutch transmits, the reaction the
-    engine side needs (allowed while it is inside the static capacity).
-    """
-    h = 0.5 * dt
-    j = je + j1
-    if i > 0.0:
-        c1 = k * h + c
-        x0 = w0 / i - ww0
-        a22 = 1.0 + c1 * h * (1.0 / (i * i * j) + 1.0 / j2)
-        ts = (k * theta + c1 * (x0 + h * te / (i * j) + h * tr / j2)) / a22
-        w1 = w0 + dt / j * (te - ts / i)
-        ww1 = ww0 + dt / j2 * (ts - tr)
-        xm = 0.5 * (w1 + w0) / i - 0.5 * (ww1 + ww0)
-    else:
-        w1 = w0 + dt / j * (te + tsy)
-        ww1 = ww0 - dt / j2 * (tr + tsy * it)
-        xm = 0.0
-    return te - je * (w1 - w0) / dt, w1, ww1, xm
-
-
-def _interp(xs, ys, x):
-    if x <= xs[0]:
-        return ys[0]
-    if x >= xs[-1]:
-        return ys[-1]
-    i = bisect.bisect_right(xs, x)
-    x0, x1 = xs[i - 1], xs[i]
-    return ys[i - 1] + (ys[i] - ys[i - 1]) * (x - x0) / (x1 - x0)
+    def set_(self, value):
+        self._s[index] = float(value)
+    return property(get, set_)
 
 
 class Plant:
@@ -186,11 +120,37 @@ class Plant:
     ``step_replay(actuator_pos_m, engine_torque_nm, gear, temps, dt_s)`` drives it by a
     measured bearing position and engine torque (servo and torque lag bypassed; the
     ``actuator.tob_lag_s`` lag between measured and effective position is applied).
+    ``step_n(cmd, temps, dt_s, n)``: ``n`` sub-steps under one command in one kernel call
+    (the closed loop's control period).  ``kernel``: ``"auto" | "python" | "numba"``
+    (:mod:`clutch_core.jit`; default ``params.sim.kernel``); :attr:`kernel` is the one in use.
     """
 
-    def __init__(self, params):
+    we = _state_attr(K.S_WE)
+    wc = _state_attr(K.S_WC)
+    ww = _state_attr(K.S_WW)
+    theta = _state_attr(K.S_THETA)
+    y = _state_attr(K.S_Y)                    # effective throwout bearing position
+    te = _state_attr(K.S_TE)                  # actual net engine torque
+    gear = _state_attr(K.S_GEAR, int)         # engaged gear (0 = neutral)
+    target_gear = _state_attr(K.S_TARGET_GEAR, int)
+    syncing = _state_attr(K.S_SYNCING, bool)
+    locked = _state_attr(K.S_LOCKED, bool)
+    stalled = _state_attr(K.S_STALLED, bool)
+    tf = _state_attr(K.S_TF)
+    cap = _state_attr(K.S_CAP)
+    accel = _state_attr(K.S_ACCEL)
+    q_w = _state_attr(K.S_Q_W)
+    engine_work_j = _state_attr(K.S_ENGINE_WORK)
+    clutch_heat_j = _state_attr(K.S_CLUTCH_HEAT)
+    sync_heat_j = _state_attr(K.S_SYNC_HEAT)
+    road_work_j = _state_attr(K.S_ROAD_WORK)
+    damping_loss_j = _state_attr(K.S_DAMPING_LOSS)
+    shift_loss_j = _state_attr(K.S_SHIFT_LOSS)
+
+    def __init__(self, params, kernel: str | None = None):
         self.params = params
         self.clutch = model_for(params)
+        self.kernel = jit.resolve(params.sim.kernel if kernel is None else kernel, "sim.kernel")
         e, d, v, a = params.engine, params.driveline, params.vehicle, params.actuator
         self.je = e.inertia_kg_m2
         self.j1 = d.disc_inertia_kg_m2 + d.gearbox_input_inertia_kg_m2
@@ -216,6 +176,24 @@ class Plant:
         self.area = params.clutch.area_m2
         self.n_pairs = params.clutch.n_pairs
         self._alpha_cache = {}
+        self._pure = self.kernel != "numba"
+        if not self._pure:
+            self._seq = np.array             # flat float64 arrays for the compiled kernels
+            self._s = np.zeros(K.N_S)
+            self._command_steps = jit.compiled(K.command_steps)
+            self._replay_steps = jit.compiled(K.replay_steps)
+            self._replay_step = jit.compiled(K.one_replay_step)
+        else:
+            self._seq = tuple                # Python floats for the reference
+            self._s = [0.0] * K.N_S
+            self._command_steps = K.command_steps
+            self._replay_steps = K.replay_steps
+            self._replay_step = K.one_replay_step
+        f = lambda xs: self._seq([float(x) for x in xs])   # noqa: E731
+        self._cp = f(K.clutch_params(params))
+        self._ts, self._fs = f(params.friction.f_table_temp_k), f(params.friction.f_table_value)
+        self._ratios = f(self.ratios)
+        self._cw, self._cmax, self._cdrag = f(self.curve_w), f(self.curve_max), f(self.curve_drag)
         self.set_road_grade(0.0)
         self.reset()
 
@@ -223,33 +201,26 @@ class Plant:
     def set_road_grade(self, grade_rad: float) -> None:
         """Road grade [rad] (positive uphill); held until changed (not reset by reset())."""
         self.grade_rad = float(grade_rad)
+        mg, kd, crr, cg, sg = _road_consts(self.vehicle, self.grade_rad)
+        pp = [0.0] * K.N_P
+        for idx, val in ((K.P_JE, self.je), (K.P_J1, self.j1), (K.P_J2, self.j2), (K.P_K, self.k),
+                         (K.P_C, self.c), (K.P_R, self.r), (K.P_T_SYNC, self.t_sync),
+                         (K.P_OPEN_CAP, self.open_capacity), (K.P_STALL, self.stall), (K.P_STROKE, self.stroke),
+                         (K.P_ACT_RATE, self.act_rate), (K.P_MG, mg), (K.P_KD, kd), (K.P_CRR, crr),
+                         (K.P_EPS, self.vehicle.rolling_speed_eps_m_s), (K.P_COS_GRADE, cg), (K.P_SIN_GRADE, sg)):
+            pp[idx] = float(val)
+        self._pp = self._seq(pp)
 
     def reset(self, t_s: float = 0.0, gear: int = 1, engine_speed_rad_s: float | None = None) -> None:
         """Vehicle at rest in ``gear`` with the clutch open, engine at idle (or the given speed)."""
         if not 0 <= gear < len(self.ratios):
             raise ValueError(f"gear {gear} not in 0..{len(self.ratios) - 1}")
         self.t_s = float(t_s)
+        for j in range(K.N_S):
+            self._s[j] = 0.0
         self.we = self.idle if engine_speed_rad_s is None else float(engine_speed_rad_s)
-        self.wc = 0.0
-        self.ww = 0.0
-        self.theta = 0.0
-        self.y = 0.0            # effective throwout bearing position
-        self.te = 0.0           # actual net engine torque
-        self.gear = gear        # engaged gear (0 = neutral)
+        self.gear = gear
         self.target_gear = gear
-        self.syncing = False
-        self.locked = False
-        self.stalled = False
-        self.tf = 0.0
-        self.cap = 0.0
-        self.accel = 0.0
-        self.q_w = 0.0
-        self.engine_work_j = 0.0
-        self.clutch_heat_j = 0.0
-        self.sync_heat_j = 0.0
-        self.road_work_j = 0.0
-        self.damping_loss_j = 0.0
-        self.shift_loss_j = 0.0
         self._e0 = self.stored_energy_j()
 
     # ------------------------------------------------------------------ queries
@@ -276,26 +247,30 @@ class Plant:
 
     def measure(self) -> TcuMeasurement:
         """What the TCU measures (engine torque: the ECU's estimate = actual net torque)."""
-        return TcuMeasurement(self.t_s, self.we, self.wc, self.y, self.te,
-                              self.gear if not self.syncing else 0)
+        s = self._s
+        we, wc, _, _, y, te, gear, _, syncing = s[:K.S_SYNCING + 1] if self._pure else s[:K.S_SYNCING + 1].tolist()
+        return TcuMeasurement(self.t_s, we, wc, y, te, 0 if syncing != 0.0 else int(gear))
 
     def output(self) -> PlantOutput:
-        v = self.ww * self.r
+        s = self._s
+        (we, wc, ww, _, y, te, gear, _, syncing, locked, _, tf, cap, accel, q_w) = \
+            s[:K.S_Q_W + 1] if self._pure else s[:K.S_Q_W + 1].tolist()
         return PlantOutput(
-            t_s=self.t_s, omega_engine_rad_s=self.we, omega_clutch_rad_s=self.wc,
-            slip_rad_s=self.we - self.wc, actuator_pos_m=self.y, engine_torque_nm=self.te,
-            clutch_torque_nm=self.tf, clutch_capacity_nm=self.cap, locked=self.locked,
-            vehicle_speed_m_s=v, vehicle_accel_m_s2=self.accel, heat_power_w=self.q_w,
-            heat_flux_w_m2=heat_flux_per_pair_w_m2(self.q_w, self.n_pairs, self.area),
-            gear=self.gear if not self.syncing else 0)
+            t_s=self.t_s, omega_engine_rad_s=we, omega_clutch_rad_s=wc,
+            slip_rad_s=we - wc, actuator_pos_m=y, engine_torque_nm=te,
+            clutch_torque_nm=tf, clutch_capacity_nm=cap, locked=locked != 0.0,
+            vehicle_speed_m_s=ww * self.r, vehicle_accel_m_s2=accel, heat_power_w=q_w,
+            heat_flux_w_m2=heat_flux_per_pair_w_m2(q_w, self.n_pairs, self.area),
+            gear=0 if syncing != 0.0 else int(gear))
 
     # ------------------------------------------------------------------ stepping
-    def _alpha(self, tau: float, dt: float) -> float:
-        key = (tau, dt)
-        a = self._alpha_cache.get(key)
+    def _alphas(self, dt: float) -> tuple:
+        """First-order factors 1 - exp(-dt / tau) of the servo, the engine and the bearing lag at ``dt``."""
+        a = self._alpha_cache.get(dt)
         if a is None:
-            a = 1.0 - math.exp(-dt / tau) if tau > 0.0 else 1.0
-            self._alpha_cache[key] = a
+            a = tuple(1.0 - math.exp(-dt / tau) if tau > 0.0 else 1.0
+                      for tau in (self.act_tau, self.eng_tau, self.tob_tau))
+            self._alpha_cache[dt] = a
         return a
 
     def step(self, cmd: PlantCommand, temps: ClutchTemps, dt_s: float) -> PlantOutput:
@@ -305,182 +280,50 @@ class Plant:
         engine torque, a gear that is not one of ``0..n_gears`` (out-of-range positions and
         torques are physics: the servo's stroke and the engine's torque limits clamp them).
         """
+        return self.step_n(cmd, temps, dt_s, 1)
+
+    def step_n(self, cmd: PlantCommand, temps: ClutchTemps, dt_s: float, n: int) -> PlantOutput:
+        """``n`` sub-steps of ``dt_s`` under one command (:meth:`step` ``n`` times); the last output."""
         y_cmd = cmd.actuator_pos_cmd_m
         req = cmd.engine_torque_cmd_nm
         if y_cmd - y_cmd != 0.0 or req - req != 0.0 or cmd.gear not in self._gears:    # NaN / inf
             raise ValueError(f"Plant.step: invalid command {cmd} (actuator position and engine torque must be "
                              f"finite, gear one of 0..{len(self.ratios) - 1})")
-        # actuator: first-order position servo with rate and stroke limits
-        y_cmd = 0.0 if y_cmd < 0.0 else (self.stroke if y_cmd > self.stroke else y_cmd)
-        dy = (y_cmd - self.y) * self._alpha(self.act_tau, dt_s)
-        lim = self.act_rate * dt_s
-        dy = lim if dy > lim else (-lim if dy < -lim else dy)
-        self.y += dy
-        # engine: first-order lag towards the request, inside the torque limits
-        if self.stalled:
-            self.te = 0.0
-        else:
-            tmax = _interp(self.curve_w, self.curve_max, self.we)
-            tmin = _interp(self.curve_w, self.curve_drag, self.we)
-            req = tmin if req < tmin else (tmax if req > tmax else req)
-            te = self.te + (req - self.te) * self._alpha(self.eng_tau, dt_s)
-            self.te = tmin if te < tmin else (tmax if te > tmax else te)
-        return self._advance(cmd.gear, temps, dt_s)
+        a_act, a_eng, _ = self._alphas(dt_s)
+        self._command_steps(self._pp, self._cp, self._ts, self._fs, self._ratios, self._cw, self._cmax,
+                            self._cdrag, self._s, float(y_cmd), float(req), int(cmd.gear),
+                            float(temps.cushion_temp_k), float(temps.facing_temp_k), float(dt_s), a_act, a_eng, int(n))
+        t = self.t_s
+        for _ in range(n):
+            t = round(t + dt_s, 9)     # ns resolution, no drift over long runs
+        self.t_s = t
+        return self.output()
 
     def step_replay(self, actuator_pos_m: float, engine_torque_nm: float, gear: int,
                     temps: ClutchTemps, dt_s: float) -> PlantOutput:
         """Advance ``dt_s`` driven by a measured bearing position and engine torque."""
-        a = self._alpha(self.tob_tau, dt_s)
-        self.y += (actuator_pos_m - self.y) * a
-        self.te = 0.0 if self.stalled else float(engine_torque_nm)
-        return self._advance(gear, temps, dt_s)
-
-    # ------------------------------------------------------------------ internals
-    def _road_torque(self, ww: float) -> float:
-        return road_load_force_n(ww * self.r, self.vehicle, self.grade_rad) * self.r
-
-    def _gear_logic(self, gear_req: int, cap_static: float) -> None:
-        if gear_req == self.target_gear or not 0 <= gear_req < len(self.ratios):
-            return
-        if cap_static >= self.open_capacity:
-            return                                   # cannot shift under load: wait
-        self.target_gear = gear_req
-        if self.gear != 0 or self.syncing:
-            # leave the gear: the drive-shaft spring unloads (its energy is lost)
-            self.shift_loss_j += 0.5 * self.k * self.theta ** 2
-            self.theta = 0.0
-            self.gear = 0
-        self.syncing = gear_req != 0
-
-    def _advance(self, gear_req: int, temps: ClutchTemps, dt: float) -> PlantOutput:
-        cm = self.clutch
-        tcs, tcm = temps.cushion_temp_k, temps.facing_temp_k
-        force = cm.force(self.y, tcs)
-        if force > 0.0:
-            cap_static = cm.static_capacity(self.y, tcs, tcm)
-        else:
-            cap_static = 0.0
-        self._gear_logic(gear_req, cap_static)
-        heat0 = self.clutch_heat_j
-        te = self.te
-        we0, wc0, ww0 = self.we, self.wc, self.ww
-        tr = self._road_torque(ww0)
-        i = self.ratios[self.gear] if not self.syncing else 0.0
-
-        if self.locked:
-            tf = self._locked_step(te, tr, i, dt)
-            if abs(tf) <= cap_static:
-                self.cap = cap_static
-            else:
-                # break-away: undo and slip in the direction of the needed torque
-                self._restore(we0, wc0, ww0)
-                self.locked = False
-                tf = self._slip_step(te, tr, i, dt, tcs, tcm, 1.0 if tf > 0.0 else -1.0)
-        else:
-            s0 = we0 - wc0
-            sgn = 1.0 if s0 > 0.0 else -1.0
-            tf = self._slip_step(te, tr, i, dt, tcs, tcm, sgn)
-            s1 = self.we - self.wc
-            if s0 != 0.0 and s1 * sgn <= 0.0:
-                # slip crossed zero: merge the two speeds (momentum conserving) and try to lock
-                self._restore(we0, wc0, ww0)
-                j = self.je + self.j1
-                w = (self.je * we0 + self.j1 * wc0) / j
-                self.clutch_heat_j += 0.5 * self.je * self.j1 / j * s0 * s0
-                self.we = self.wc = w
-                we0 = wc0 = w
-                theta0 = self.theta
-                tf = self._locked_step(te, tr, i, dt)
-                if abs(tf) <= cap_static:
-                    self.locked = True
-                    self.cap = cap_static
-                else:
-                    self.we, self.wc, self.ww, self.theta = we0, wc0, ww0, theta0
-                    self._undo_last()
-                    tf = self._slip_step(te, tr, i, dt, tcs, tcm, 1.0 if tf > 0.0 else -1.0)
-        if self.syncing:
-            self._sync_finish(ww0, wc0)
-        if not self.stalled and self.we < self.stall:
-            self.stalled = True
-        self.tf = tf
-        self.accel = (self.ww - ww0) / dt * self.r
-        self.q_w = (self.clutch_heat_j - heat0) / dt
-        self.t_s = round(self.t_s + dt, 9)     # ns resolution, no drift over long runs
+        self._replay_step(self._pp, self._cp, self._ts, self._fs, self._ratios, self._s,
+                          float(actuator_pos_m), float(engine_torque_nm), int(gear),
+                          float(temps.cushion_temp_k), float(temps.facing_temp_k), float(dt_s),
+                          self._alphas(dt_s)[2])
+        self.t_s = round(self.t_s + dt_s, 9)
         return self.output()
 
-    def _restore(self, we0, wc0, ww0):
-        self._undo_last()
-        self.we, self.wc, self.ww = we0, wc0, ww0
-
-    def _undo_last(self):
-        (self.theta, self.engine_work_j, self.clutch_heat_j, self.sync_heat_j,
-         self.road_work_j, self.damping_loss_j) = self._saved
-
-    def _save(self):
-        self._saved = (self.theta, self.engine_work_j, self.clutch_heat_j, self.sync_heat_j,
-                       self.road_work_j, self.damping_loss_j)
-
-    def _sync_torque(self, wc: float, ww: float) -> float:
-        """Synchronizer torque on the disc side, towards the target gear's speed i ww."""
-        return self.t_sync if self.ratios[self.target_gear] * ww - wc > 0.0 else -self.t_sync
-
-    def _locked_step(self, te: float, tr: float, i: float, dt: float) -> float:
-        """One speed omega = omega_e = omega_c; returns the transmitted clutch torque."""
-        self._save()
-        w0, ww0 = self.we, self.ww
-        tsy = self._sync_torque(w0, ww0) if self.syncing else 0.0
-        it = self.ratios[self.target_gear] if self.syncing else 0.0
-        tf, w1, ww1, xm = locked_step(te, tr, i, dt, self.je, self.j1, self.j2, self.k, self.c,
-                                      w0, ww0, self.theta, tsy, it)
-        self.theta += dt * xm
-        self.damping_loss_j += self.c * xm * xm * dt
-        wm = 0.5 * (w0 + w1)
-        if self.syncing:
-            self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - wm)
-        self.engine_work_j += te * dt * wm
-        self.road_work_j += tr * dt * 0.5 * (ww0 + ww1)
-        self.we = self.wc = w1
-        self.ww = ww1
-        return tf
-
-    def _slip_step(self, te, tr, i, dt, tcs, tcm, sgn) -> float:
-        """Two speeds; friction torque implicit through its slope. Returns T_fc."""
-        self._save()
-        we0, wc0, ww0 = self.we, self.wc, self.ww
-        cap, slope = self.clutch.capacity_and_slope(self.y, tcs, tcm, we0 - wc0)
-        self.cap = cap
-        tsy = self._sync_torque(wc0, ww0) if self.syncing else 0.0
-        it = self.ratios[self.target_gear] if self.syncing else 0.0
-        tf, we1, wc1, ww1, xm = slip_step(te, tr, i, dt, self.je, self.j1, self.j2, self.k, self.c,
-                                          we0, wc0, ww0, self.theta, sgn * cap, slope, tsy, it)
-        self.theta += dt * xm
-        self.damping_loss_j += self.c * xm * xm * dt
-        wem, wcm = 0.5 * (we0 + we1), 0.5 * (wc0 + wc1)
-        if self.syncing:
-            self.sync_heat_j += tsy * dt * (it * 0.5 * (ww0 + ww1) - wcm)
-        self.engine_work_j += te * dt * wem
-        self.clutch_heat_j += tf * dt * (wem - wcm)
-        self.road_work_j += tr * dt * 0.5 * (ww0 + ww1)
-        self.we, self.wc, self.ww = we1, wc1, ww1
-        return tf
-
-    def _sync_finish(self, ww0: float, wc0: float) -> None:
-        it = self.ratios[self.target_gear]
-        rel0 = it * ww0 - wc0
-        rel1 = it * self.ww - self.wc
-        if rel0 == 0.0 or rel0 * rel1 <= 0.0:
-            jd = self.j1 + (self.je if self.locked else 0.0)
-            before = 0.5 * jd * self.wc ** 2 + 0.5 * self.j2 * self.ww ** 2
-            ww = (jd * it * self.wc + self.j2 * self.ww) / (jd * it * it + self.j2)
-            self.ww = ww
-            self.wc = it * ww
-            if self.locked:
-                self.we = self.wc
-            after = 0.5 * jd * self.wc ** 2 + 0.5 * self.j2 * self.ww ** 2
-            self.sync_heat_j += before - after
-            self.gear = self.target_gear
-            self.syncing = False
-            self.theta = 0.0
+    def replay(self, actuator_pos_m, engine_torque_nm, gear: int, temps: ClutchTemps, dt_s: float) -> PlantOutput:
+        """:meth:`step_replay` for each entry of the sequences ``actuator_pos_m``, ``engine_torque_nm``
+        (one kernel call); the last output."""
+        y = self._seq([float(v) for v in actuator_pos_m])
+        te = self._seq([float(v) for v in engine_torque_nm])
+        if len(y) != len(te):
+            raise ValueError("Plant.replay: actuator_pos_m and engine_torque_nm differ in length")
+        self._replay_steps(self._pp, self._cp, self._ts, self._fs, self._ratios, self._s, y, te, int(gear),
+                           float(temps.cushion_temp_k), float(temps.facing_temp_k), float(dt_s),
+                           self._alphas(dt_s)[2])
+        t = self.t_s
+        for _ in range(len(y)):
+            t = round(t + dt_s, 9)
+        self.t_s = t
+        return self.output()
 
     # ------------------------------------------------------------------ test rig
     def brake(self, decel_m_s2: float, dt_s: float) -> None:

@@ -254,10 +254,9 @@ class ClosedLoop:
 
     def advance(self, cmd: PlantCommand) -> None:
         """The mechanical part of period ``k`` under ``cmd`` (then measurement ``k+1`` is available)."""
-        plant, temps, h = self.plant, self.temps, self.substep_s
+        plant = self.plant
         q0 = plant.clutch_heat_j
-        for _ in range(self.n_sub):
-            out = plant.step(cmd, temps, h)
+        out = plant.step_n(cmd, self.temps, self.substep_s, self.n_sub)     # one kernel call per period
         self._end_period(out, q0)
 
     def advance_replay(self, pos_from_m: float, pos_to_m: float, torque_from_nm: float, torque_to_nm: float,

@@ -49,7 +49,7 @@ from clutch_tcu.linearize import (NX, PHASE_LOCKED, PHASE_OPEN, PHASE_SLIP,
                                   DrivelineConstants, OperatingPoint, clutch_linearisation,
                                   continuous_model, discretise)
 from clutch_core.interface import ClutchTemps, Mode, TcuCommand, TcuMeasurement
-from clutch_tcu.qp import LinearMpc, OsqpSettings
+from clutch_tcu.qp import LinearMpc, MpcInputs, OsqpSettings
 from clutch_tcu.references import engine_speed_reference_values, slip_ramp, smoothstep_values
 from clutch_tcu.scheduler import (ENGAGED, LAUNCH, LOCKUP, SHIFT_OPEN, SHIFT_SYNC,
                                   ModeScheduler, Scheduled)
@@ -182,9 +182,14 @@ class MpcBank:
         self.clutch = model_for(plant_params)
         act, eng = plant_params.actuator, plant_params.engine
         self.stroke_m = act.stroke_m
-        self.du_hi = np.array([act.rate_max_m_s * self.dt_s,
-                               tcu_params.scheduler.engine_torque_rate_nm_s * self.dt_s])
-        self.du_lo = -self.du_hi
+        N = self.N
+        # the members' per-step inputs, written in place here and read by every member
+        # (the generated solver's C vector assembly reads them through bound pointers)
+        self.inputs = inp = MpcInputs(N, NX, 2, 1)
+        inp.du_hi[:] = [act.rate_max_m_s * self.dt_s,
+                        tcu_params.scheduler.engine_torque_rate_nm_s * self.dt_s]
+        np.negative(inp.du_hi, out=inp.du_lo)
+        self.du_hi, self.du_lo = inp.du_hi, inp.du_lo
         self._curve_w = np.asarray(eng.curve_speed_rad_s)
         self._curve_max = np.asarray(eng.curve_max_torque_nm)
         self._curve_min = np.asarray(eng.curve_drag_torque_nm)
@@ -193,29 +198,33 @@ class MpcBank:
         x_scale = np.array([w_scale, w_scale, act.stroke_m, max(self._curve_max.max(), 1.0)])
         u_scale = x_scale[2:].copy()
         self.x_scale, self.u_scale = x_scale, u_scale
+        self._d_scale = np.concatenate([x_scale, u_scale, x_scale])   # of discretise
         idle = tcu_params.idle
         s = OsqpSettings(eps_abs=tcu_params.osqp.eps_abs, eps_rel=tcu_params.osqp.eps_rel,
                          max_iter=tcu_params.osqp.max_iter, polishing=tcu_params.osqp.polishing,
                          rho=tcu_params.osqp.rho,
                          adaptive_rho_interval=tcu_params.osqp.adaptive_rho_interval,
-                         check_termination=tcu_params.osqp.check_termination)
+                         check_termination=tcu_params.osqp.check_termination,
+                         backend=tcu_params.osqp.backend)
         self.members: dict[str, LinearMpc] = {}
         self._cache: dict[str, tuple] = {}
         # per-step work that does not depend on the state: per-gear constants, buffers
         self._const_cache: dict[int, DrivelineConstants] = {}
         self._load_cache: dict[int, tuple] = {}
         self._ker_cache: dict[int, np.ndarray] = {}
-        N = self.N
         self._pad = np.empty(0)
         self._stage = np.arange(N, dtype=float)            # x of the y* interpolation
         self._knots = np.array([0, N // 2, N - 1], dtype=float)
-        self._x_ref = np.empty((N, NX))
-        self._u_ref = np.empty((N, 2))
-        self._u_lo = np.zeros((N, 2))                      # column 0: stroke >= 0
-        self._u_hi = np.empty((N, 2))
+        self._x_ref = inp.x_ref                            # (N, 4)
+        self._u_ref = inp.u_ref                            # (N, 2)
+        self._u_lo = inp.u_lo                              # column 0: stroke >= 0
+        self._u_lo[:, 0] = 0.0
+        self._u_hi = inp.u_hi
         self._u_hi[:, 0] = self.stroke_m
-        self._soft_lo = np.full((N, 1), self.idle_lo)
-        self._soft_hi = np.full((N, 1), np.inf)
+        self._soft_lo = inp.soft_lo
+        self._soft_lo[...] = self.idle_lo
+        self._soft_hi = inp.soft_hi
+        self._soft_hi[...] = np.inf
         const = driveline_constants(plant_params, 1, self.dt_s)
         for name in MEMBERS:
             tune = getattr(tcu_params.phases, name)
@@ -227,7 +236,8 @@ class MpcBank:
             self.members[name] = LinearMpc(
                 A, B, e, self.N, Q, PN, R, S, soft_idx=[0],
                 rho1=[idle.linear_weight_per_rad_s], rho2=[1.0 / idle.quadratic_tol_rad_s ** 2],
-                x_scale=x_scale, u_scale=u_scale, settings=s, W2=_jerk_weight(tune, self.dt_s))
+                x_scale=x_scale, u_scale=u_scale, settings=s, W2=_jerk_weight(tune, self.dt_s),
+                inputs=inp)
         self.reset()
 
     # ------------------------------------------------------------------ helpers
@@ -320,7 +330,10 @@ class MpcBank:
                 if (np.abs(dB) <= limB).all():
                     mpc.set_affine(G0 @ (ec + dA @ x_op + dB @ u_op))
                     return
-        A, B, G = discretise(Ac, Bc, self.dt_s, self.x_scale, self.u_scale)
+        if mpc.c_fill:    # the generated solver's C form of discretise (same operations)
+            A, B, G = mpc.osqp.discretise(Ac, Bc, self.dt_s, self._d_scale)
+        else:
+            A, B, G = discretise(Ac, Bc, self.dt_s, self.x_scale, self.u_scale)
         self._cache[member] = (Ac, Bc, G, tol, tol * np.abs(Ac) + 1e-12, tol * np.abs(Bc) + 1e-12)
         mpc.set_model(A, B, G @ ec)
 
@@ -409,8 +422,9 @@ class MpcBank:
         u_lo, u_hi, x_ref, u_ref = self._u_lo, self._u_hi, self._x_ref, self._u_ref
         u_lo[:, 1] = tlo
         u_hi[:, 1] = thi
-        y_ref = y_ref.clip(0.0, self.stroke_m)     # ndarray.clip: what np.clip calls
-        te_ref = te_ref.clip(tlo, thi)
+        # = clip (NaN propagates alike), without np.clip's Python-level dispatch
+        y_ref = np.minimum(np.maximum(y_ref, 0.0), self.stroke_m)
+        te_ref = np.minimum(np.maximum(te_ref, tlo), thi)
         x_ref[:, 0] = we_ref[1:]
         x_ref[:, 1] = wc_ref[1:]
         x_ref[:, 2] = u_ref[:, 0] = y_ref
@@ -420,12 +434,12 @@ class MpcBank:
         sol = mpc.solve(x0, x_ref, u_ref, u_prev, u_lo, u_hi, self.du_lo, self.du_hi,
                         soft_lo=self._soft_lo, soft_hi=self._soft_hi,
                         warm_from=prev if prev is not mpc else None)
-        up_clipped = np.minimum(np.maximum(u_prev, u_lo[0]), u_hi[0])
         if sol.ok:
             u = sol.u0
             self._plan_u = sol.u_plan              # a fresh array of this solve
         else:
             self.n_fallback += 1
+            up_clipped = np.minimum(np.maximum(u_prev, u_lo[0]), u_hi[0])
             if self._plan_u is not None and len(self._plan_u) > 1:
                 self._plan_u = np.vstack([self._plan_u[1:], self._plan_u[-1:]])
                 cand = self._plan_u[0]

@@ -1,73 +1,87 @@
-"""The one place that touches OSQP's private API (``osqp.OSQP._solver``, osqp 1.x).
+"""The OSQP solver of one :class:`clutch_tcu.qp.LinearMpc`: generated C code or the Python API.
 
-:class:`OsqpAdapter` is the OSQP problem of one :class:`clutch_tcu.qp.LinearMpc`: set up
-once through the public ``osqp.OSQP``, then updated, warm-started and solved every control
-step.  The per-step calls go straight to the extension object behind ``osqp.OSQP``
-(``_solver``) when it has the methods used here: the public wrapper's ``update()`` clamps
-``l``/``u`` to ``+-OSQP_INFTY`` (done here the same way, into preallocated buffers) and keeps
-a derivative cache, its ``solve()`` copies every info field into a namespace; together
-~15 us per step that the MPC does not need.  Same calls into the OSQP C library, same
-numbers: ``test/test_osqp_adapter.py`` pins that (fast path active with the installed
-osqp, bit-identical to the public API), so an osqp upgrade that changes the private
-object fails there, loudly; at run time such an upgrade falls back to the public API.
+Two implementations of the same three calls (``bind``, ``update_constraint_matrix``,
+``solve_step``), chosen by :func:`make_solver` from ``config/tcu.yaml`` ``osqp.backend``:
+
+* ``codegen``: the problem's own C solver from OSQP's embedded code generation
+  (:mod:`clutch_tcu.osqp_codegen`), one ``ctypes`` call per control step;
+* ``python``: the public ``osqp.OSQP`` API (``update(q=, l=, u=)``, ``warm_start``,
+  ``solve``), the tested fallback;
+* ``auto``: ``codegen`` where it can be built (a C compiler exists), else ``python``, with
+  one log line (logger ``clutch_tcu.osqp``) naming the reason.
+
+Both run the same OSQP C code on the same data (same set-up, same settings, l/u clamped to
+``+-OSQP_INFTY`` as ``OSQP.update`` does); test/test_osqp_adapter.py pins that they give
+the same iterates on the bank's QPs.  No private osqp attribute is used.
 """
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import osqp
 
-__all__ = ["OsqpAdapter", "EXTENSION_METHODS"]
+from clutch_tcu.osqp_codegen import CodegenSolver, CodegenUnavailable, build
 
-#: what the fast path calls on ``osqp.OSQP()._solver``
-EXTENSION_METHODS = ("update_data_vec", "update_data_mat", "warm_start", "solve")
+__all__ = ["BACKENDS", "PythonOsqp", "CodegenSolver", "CodegenUnavailable", "make_solver"]
+
+BACKENDS = ("auto", "codegen", "python")
+log = logging.getLogger("clutch_tcu.osqp")
+_logged: set[str] = set()
 
 
-class OsqpAdapter:
+class PythonOsqp:
     """``osqp.OSQP`` set up with ``P`` (upper triangle), ``q``, ``A``, ``l``, ``u`` and
-    ``settings`` (keyword arguments of ``setup``); ``fast=False``: public API only."""
+    ``settings`` (keyword arguments of ``setup``), driven through its public API."""
 
-    def __init__(self, P, q, A, l, u, settings: dict, fast: bool = True):
+    kind = "python"
+
+    def __init__(self, P, q, A, l, u, settings: dict):
         self.public = osqp.OSQP()
         self.public.setup(P, q, A, l, u, **settings)
-        ext = getattr(self.public, "_solver", None) if fast else None
-        self.ext = ext if ext is not None and all(hasattr(ext, m) for m in EXTENSION_METHODS) else None
-        self._inf = float(osqp.constant("OSQP_INFTY"))
-        m = A.shape[0]
-        self._l = np.empty(m)      # l, u clamped to +-OSQP_INFTY (as OSQP.update)
-        self._u = np.empty(m)
+        self.n, self.m = A.shape[1], A.shape[0]
+        self._bound = None
 
-    @property
-    def fast(self) -> bool:
-        """True: the per-step calls bypass the public wrapper."""
-        return self.ext is not None
-
-    def update_vectors(self, q, l, u) -> None:
-        """New ``q``, ``l``, ``u`` (``+-inf`` allowed)."""
-        ext = self.ext
-        if ext is not None:
-            np.maximum(l, -self._inf, out=self._l)      # what OSQP.update(q=, l=, u=) passes on
-            np.minimum(u, self._inf, out=self._u)
-            ext.update_data_vec(q=q, l=self._l, u=self._u)
-        else:
-            self.public.update(q=q, l=l, u=u)
+    def bind(self, q, l, u, x_warm, y_warm) -> None:
+        """The arrays :meth:`solve_step` reads (``+-inf`` allowed in ``l``, ``u``)."""
+        self._bound = (q, l, u, x_warm, y_warm)
 
     def update_constraint_matrix(self, Ax) -> None:
         """New values of ``A`` (same sparsity pattern; OSQP refactors its KKT matrix)."""
-        if self.ext is not None:
-            self.ext.update_data_mat(P_x=None, P_i=None, A_x=Ax, A_i=None)
-        else:
-            self.public.update(Ax=Ax)
+        self.public.update(Ax=Ax)
 
-    def warm_start(self, x, y) -> None:
-        (self.ext if self.ext is not None else self.public).warm_start(x, y)
+    def solve_step(self):
+        """Update, warm start, solve: ``(status_val, status, iterations, x, y)``, fresh arrays."""
+        q, l, u, xw, yw = self._bound
+        s = self.public
+        s.update(q=q, l=l, u=u)
+        s.warm_start(x=xw, y=yw)
+        res = s.solve(raise_error=False)
+        info = res.info
+        return int(info.status_val), info.status, int(info.iter), res.x, res.y
 
-    def solve(self):
-        """``(info, x, y)``: ``info`` has ``status_val``, ``status``, ``iter``, ``run_time``;
-        ``x``, ``y`` are fresh arrays."""
-        ext = self.ext
-        if ext is not None:
-            ext.solve()
-            return ext.info, ext.solution.x, ext.solution.y       # copies
-        res = self.public.solve(raise_error=False)
-        return res.info, res.x, res.y
+
+def _log_once(msg: str) -> None:
+    if msg not in _logged:
+        _logged.add(msg)
+        log.warning(msg)
+
+
+def make_solver(P, q, A, l, u, settings: dict, backend: str = "auto"):
+    """The solver of this problem under ``backend`` (``'auto'``, ``'codegen'``, ``'python'``).
+
+    ``'codegen'`` raises :class:`CodegenUnavailable` when the generated solver cannot be
+    built or loaded; ``'auto'`` then falls back to :class:`PythonOsqp` and logs why."""
+    if backend not in BACKENDS:
+        raise ValueError(f"osqp backend: unknown {backend!r} (one of {', '.join(BACKENDS)})")
+    if backend != "python":
+        try:
+            return CodegenSolver(build(P, q, A, l, u, settings))
+        except CodegenUnavailable as exc:
+            if backend == "codegen":
+                raise
+            _log_once(f"clutch_tcu: OSQP generated solver unavailable ({exc}); "
+                      "using the Python OSQP API (osqp.backend: auto)")
+    return PythonOsqp(P, q, A, l, u, settings)
+

@@ -49,23 +49,25 @@ Implementation:
   ``H``, ``f``, inequality rows), for the peer solver DAQP and for high-accuracy checks.
 
 Per-step cost (the OSQP solve is ~0.1 ms, the Python around it must stay small): the
-vectors are written in place into preallocated arrays, and the solver is driven through
-:class:`clutch_tcu.osqp_adapter.OsqpAdapter`, the one place that uses OSQP's private
-extension object (~15 us per step less than the public wrapper; same numbers).
+vectors are written in place into preallocated arrays that the solver reads through
+pointers bound once, and the solver is the member's own C code from OSQP's embedded code
+generation (:mod:`clutch_tcu.osqp_codegen`, ``osqp.backend: codegen``/``auto``) or the
+public ``osqp.OSQP`` API (``python``), both behind :mod:`clutch_tcu.osqp_adapter`.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
-import osqp
 import scipy.sparse as sp
 
-from clutch_tcu.osqp_adapter import OsqpAdapter
+from clutch_tcu.osqp_adapter import make_solver
+from clutch_tcu.osqp_codegen import SOLVED
 
-__all__ = ["OsqpSettings", "MpcSolution", "LinearMpc"]
+__all__ = ["OsqpSettings", "MpcSolution", "MpcInputs", "LinearMpc"]
 
 _INF = np.inf
 
@@ -81,8 +83,10 @@ class OsqpSettings:
     rho: float
     adaptive_rho_interval: int      # fixed interval: iterations do not depend on timing
     check_termination: int
+    backend: str = "auto"           # 'auto' | 'codegen' | 'python' (clutch_tcu.osqp_adapter)
 
     def as_kwargs(self) -> dict:
+        """Keyword arguments of ``osqp.OSQP.setup`` (the backend is not one)."""
         return dict(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
                     polishing=self.polishing, rho=self.rho,
                     adaptive_rho_interval=self.adaptive_rho_interval,
@@ -90,19 +94,53 @@ class OsqpSettings:
                     verbose=False)
 
 
-@dataclass
+@dataclass(slots=True)
 class MpcSolution:
-    """Result of one QP solve, in physical units."""
+    """Result of one QP solve, in physical units (the state plan and the slacks are
+    unscaled from ``z`` when asked for: the controller step uses only the inputs)."""
 
     ok: bool                # status == OSQP_SOLVED
     status: str             # OSQP's status text
     u0: np.ndarray          # (nu,) first input of the plan
     u_plan: np.ndarray      # (N, nu)
-    x_plan: np.ndarray      # (N+1, nx)
-    slack: np.ndarray       # (N, ns)
     iterations: int
-    solve_time_s: float     # OSQP's own run time (setup-free: update + solve)
+    solve_time_s: float     # wall time of the solver call (warm start + update + solve)
     wall_time_s: float      # update + solve + Python overhead of this call
+    z: np.ndarray           # (n,) scaled solution [x~ | u~ | s~] (NaN if the solver gave none)
+    mpc: "LinearMpc"
+
+    @property
+    def x_plan(self) -> np.ndarray:
+        """(N+1, nx) predicted states."""
+        m = self.mpc
+        return self.z[:m.n_x].reshape(m.N + 1, m.nx) * m.dx
+
+    @property
+    def slack(self) -> np.ndarray:
+        """(N, ns) slacks of the soft state bounds."""
+        m = self.mpc
+        return self.z[m._is:].reshape(m.N, m.ns) * (m.dx[m.soft_idx] if m.ns else 1.0)
+
+
+class MpcInputs:
+    """Preallocated per-step inputs of :meth:`LinearMpc.solve` (physical units, full
+    shapes): the arrays the generated solver's C vector assembly reads through pointers
+    bound once.  A caller that writes its references and bounds into these arrays and
+    passes them to :meth:`LinearMpc.solve` saves the copies; several members of the same
+    shapes may share one instance."""
+
+    __slots__ = ("x0", "x_ref", "u_ref", "u_prev", "u_lo", "u_hi", "du_lo", "du_hi",
+                 "soft_lo", "soft_hi")
+
+    def __init__(self, N: int, nx: int, nu: int, ns: int):
+        self.x0, self.u_prev = np.zeros(nx), np.zeros(nu)
+        self.x_ref, self.u_ref = np.zeros((N, nx)), np.zeros((N, nu))
+        self.u_lo, self.u_hi = np.zeros((N, nu)), np.zeros((N, nu))
+        self.du_lo, self.du_hi = np.zeros(nu), np.zeros(nu)
+        self.soft_lo, self.soft_hi = np.full((N, ns), -_INF), np.full((N, ns), _INF)
+
+    def shapes(self):
+        return tuple(getattr(self, k).shape for k in self.__slots__)
 
 
 class LinearMpc:
@@ -118,10 +156,16 @@ class LinearMpc:
             (linear, quadratic) per soft state.
         x_scale (nx,), u_scale (nu,): typical magnitudes used to scale the variables.
         settings: :class:`OsqpSettings`.
+        inputs: :class:`MpcInputs` of these shapes (shared with the caller), else own.
+
+    Vector assembly each step: :meth:`_fill` (numpy, the reference) with the Python OSQP
+    backend; with the generated solver the same operations in C (``cg_fill`` of
+    ``clutch_tcu/osqp_codegen_shim.c``) on :attr:`inputs`, in the solver's call
+    (test/test_osqp_adapter.py pins both equal to 1e-12 on the bank's QPs).
     """
 
     def __init__(self, A, B, e, horizon: int, Q, P_N, R, S, soft_idx, rho1, rho2,
-                 x_scale, u_scale, settings: OsqpSettings, W2=None):
+                 x_scale, u_scale, settings: OsqpSettings, W2=None, inputs: MpcInputs | None = None):
         A = np.asarray(A, float)
         B = np.asarray(B, float)
         self.nx, self.nu = B.shape
@@ -250,9 +294,26 @@ class LinearMpc:
         self._views()
         self._shift_indices()
         self.set_model(A, B, e, _setup=True)
-        self.osqp = OsqpAdapter(self._P, self._q, self._Acsc, self._l, self._u, settings.as_kwargs())
-        self._x_warm = np.empty(self.n)      # shifted warm start buffers
-        self._y_warm = np.empty(self.m)
+        self.osqp = make_solver(self._P, self._q, self._Acsc, self._l, self._u, settings.as_kwargs(),
+                                settings.backend)
+        self._x_warm = np.zeros(self.n)      # warm start buffers (shifted solution or hold guess)
+        self._y_warm = np.zeros(self.m)
+        self.osqp.bind(self._q, self._l, self._u, self._x_warm, self._y_warm)
+        if inputs is None:
+            inputs = MpcInputs(N, nx, nu, ns)
+        elif inputs.shapes() != MpcInputs(N, nx, nu, ns).shapes():
+            raise ValueError("inputs: MpcInputs of other shapes")
+        self.inputs = inputs
+        self._up = np.zeros(nu)
+        self.c_fill = getattr(self.osqp, "kind", "") == "codegen"
+        if self.c_fill:
+            arrays = {k: getattr(inputs, k) for k in MpcInputs.__slots__}
+            arrays.update(idx=self._idx, idu=self._idu, ids=np.ascontiguousarray(self._ids),
+                          mQsT=self._mQsT, mPNs=np.ascontiguousarray(self._mPNs),
+                          mRsT=self._mRsT, Ss=np.ascontiguousarray(self._Ss))
+            self._fill_arrays = arrays
+            self.osqp.bind_fill(arrays, self._up, (nx, nu, N, ns, self._row_box, self._row_rate,
+                                                   self._row_soft_lo, self._row_soft_hi, self._iu))
 
     # ------------------------------------------------------------------ model
     def set_model(self, A, B, e, _setup: bool = False) -> None:
@@ -325,16 +386,17 @@ class LinearMpc:
         self._mQsT = -self._Qs.T.copy()
         self._mPNs = -self._PNs
         self._mRsT = -self._Rs.T.copy()
+        self._xr = np.empty((N, nx))
+        self._vr = np.empty((N, nu))
 
     def _fill(self, x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi, soft_lo, soft_hi):
         nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
         idx, idu = self._idx, self._idu
-        x_ref = np.asarray(x_ref, float)
-        xr = (x_ref if x_ref.shape == (N, nx) else np.broadcast_to(x_ref, (N, nx))) * idx
-        u_ref = np.asarray(u_ref, float)
-        vr = (u_ref if u_ref.shape == (N, nu) else np.broadcast_to(u_ref, (N, nu))) * idu
-        # products written straight into the l/u views (ufunc out=, broadcast over stages)
         mul = np.multiply
+        # scaled references into preallocated (N, nx) / (N, nu) buffers (broadcast if (nx,))
+        xr = mul(x_ref, idx, out=self._xr)
+        vr = mul(u_ref, idu, out=self._vr)
+        # products written straight into the l/u views (ufunc out=, broadcast over stages)
         lbox, ubox = self._v_lbox, self._v_ubox
         mul(u_lo, idu, out=lbox)
         mul(u_hi, idu, out=ubox)
@@ -373,28 +435,44 @@ class LinearMpc:
             soft_lo = -_INF
         if soft_hi is None:
             soft_hi = _INF
-        up = self._fill(x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi, soft_lo, soft_hi)
-        s = self.osqp
-        s.update_vectors(self._q, self._l, self._u)
         src = warm_from if warm_from is not None else self
-        if src._z_last is not None and src.n == self.n and src.m == self.m:
-            s.warm_start(np.take(src._z_last, self._zshift, out=self._x_warm),
-                         np.take(src._y_last, self._yshift, out=self._y_warm))
+        shifted = src._z_last is not None and src.n == self.n and src.m == self.m
+        if self.c_fill:
+            # inputs into the bound arrays (nothing to copy where the caller wrote them)
+            inp = self.inputs
+            for buf, a in ((inp.x0, x0), (inp.x_ref, x_ref), (inp.u_ref, u_ref),
+                           (inp.u_prev, u_prev), (inp.u_lo, u_lo), (inp.u_hi, u_hi),
+                           (inp.du_lo, du_lo), (inp.du_hi, du_hi), (inp.soft_lo, soft_lo),
+                           (inp.soft_hi, soft_hi)):
+                if a is not buf:
+                    np.copyto(buf, a)
+            up = self._up
+            if not shifted:
+                self.osqp.fill()
         else:
-            z = np.zeros(self.n)
-            z[:self.n_x] = np.tile(self._l[:self.nx], self.N + 1)
-            z[self._iu:self._is] = np.tile(up, self.N)
-            s.warm_start(z, np.zeros(self.m))
-        info, x, y = s.solve()
-        ok = info.status_val == osqp.SolverStatus.OSQP_SOLVED
-        x_finite = bool(np.isfinite(x).all())
-        if x_finite and np.isfinite(y).all():
+            up = self._fill(x0, x_ref, u_ref, u_prev, u_lo, u_hi, du_lo, du_hi, soft_lo, soft_hi)
+        t1 = time.perf_counter()
+        if shifted:
+            np.take(src._z_last, self._zshift, out=self._x_warm)
+            np.take(src._y_last, self._yshift, out=self._y_warm)
+        else:
+            xw = self._x_warm
+            xw[self.n_x:] = 0.0
+            xw[:self.n_x].reshape(self.N + 1, self.nx)[...] = self._l[:self.nx]
+            xw[self._iu:self._is].reshape(self.N, self.nu)[...] = up
+            self._y_warm[...] = 0.0
+        if self.c_fill:
+            status_val, status, iters, x, y = self.osqp.fill_step(shifted)
+        else:
+            status_val, status, iters, x, y = self.osqp.solve_step()
+        ok = status_val == SOLVED
+        x_finite = math.isfinite(x.sum())       # a NaN/inf entry makes the sum NaN/inf
+        if x_finite and math.isfinite(y.sum()):
             # even an unfinished iterate is a better next start than the hold guess
             self._z_last, self._y_last = x, y
         else:
             self._z_last = self._y_last = None
-        sol = self._unpack(x, ok, info.status, int(info.iter), float(info.run_time), 0.0,
-                           finite=x_finite)
+        sol = self._unpack(x, ok, status, iters, time.perf_counter() - t1, 0.0, finite=x_finite)
         # the applied input satisfies the hard rows exactly: project u0 (an ADMM iterate
         # meets them only to eps) onto [u_lo, u_hi] and [u_prev + du_lo, u_prev + du_hi]
         sol.u0 = self.project_first_input(sol.u0, up * self.du, u_lo, u_hi, du_lo, du_hi)
@@ -415,18 +493,14 @@ class LinearMpc:
 
     def _unpack(self, z, ok, status, iters, run_time, wall, finite=None) -> MpcSolution:
         """``finite``: whether ``z`` is all finite, if the caller checked it already."""
-        nx, nu, N, ns = self.nx, self.nu, self.N, self.ns
         if finite is None:
             finite = z is not None and bool(np.isfinite(z).all())
         if not finite:
             z = np.full(self.n, np.nan)
             ok = False
-        xp = z[:self.n_x].reshape(N + 1, nx) * self.dx
-        up = z[self._iu:self._is].reshape(N, nu) * self.du
-        sl = z[self._is:].reshape(N, ns) * (self.dx[self.soft_idx] if ns else 1.0)
+        up = z[self._iu:self._is].reshape(self.N, self.nu) * self.du
         return MpcSolution(ok=bool(ok), status=str(status), u0=up[0].copy(), u_plan=up,
-                           x_plan=xp, slack=sl, iterations=iters, solve_time_s=run_time,
-                           wall_time_s=wall)
+                           iterations=iters, solve_time_s=run_time, wall_time_s=wall, z=z, mpc=self)
 
     # ------------------------------------------------------------------ peers
     def qp_data(self):

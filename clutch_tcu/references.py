@@ -62,12 +62,25 @@ def smoothstep_values(u: np.ndarray) -> np.ndarray:
     return u * u * (3.0 - 2.0 * u)
 
 
+_KNOTS: dict[int, tuple] = {}
+
+
+def _knot_arrays(spec):
+    """``(ts, ws)`` knot arrays of ``spec`` (converted once per spec object; the cache
+    holds the spec, so its id is not reused while cached)."""
+    c = _KNOTS.get(id(spec))
+    if c is None or c[0] is not spec:
+        if len(_KNOTS) > 64:
+            _KNOTS.clear()
+        c = _KNOTS[id(spec)] = (spec, np.asarray(spec.knot_t_s, float), np.asarray(spec.knot_speed_rad_s, float))
+    return c[1], c[2]
+
+
 def engine_speed_reference_values(spec, t_s: np.ndarray) -> np.ndarray:
     """omega_e_ref [rad/s] of :func:`engine_speed_reference` at every time of ``t_s``
     (vectorised for the MPC horizon; bit-identical to the scalar function)."""
     t = np.asarray(t_s, float)
-    ts = np.asarray(spec.knot_t_s, float)
-    ws = np.asarray(spec.knot_speed_rad_s, float)
+    ts, ws = _knot_arrays(spec)
     # integer clip to [1, len - 1] (np.minimum/np.maximum: much cheaper than np.clip here)
     i = np.minimum(np.maximum(np.searchsorted(ts, t, side="right"), 1), len(ts) - 1)
     t0, t1 = ts[i - 1], ts[i]

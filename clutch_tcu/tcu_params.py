@@ -29,6 +29,11 @@ class OsqpParams:
     rho: float = param("-", "OSQP initial ADMM step", 1e-6, 1e6)
     adaptive_rho_interval: int = param("-", "iterations between rho updates (fixed: reproducible runs)", 1, 10000)
     check_termination: int = param("-", "iterations between termination checks", 1, 1000)
+    backend: str = param("-", "solver code: auto (generated C where a compiler exists, else python), codegen, python")
+
+    def _validate(self) -> None:
+        if self.backend not in ("auto", "codegen", "python"):
+            raise ValueError(f"backend: {self.backend!r} is not one of auto, codegen, python")
 
 
 @dataclass(frozen=True)

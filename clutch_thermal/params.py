@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from clutch_core.config import config_dir, load_section, param
+from clutch_core.jit import KERNEL_CHOICES
 
 __all__ = [
     "Material", "FacingParams", "PlateParams", "InterfaceParams", "MeshParams", "RomParams",
@@ -116,10 +117,13 @@ class RomParams:
     rel_tol: float = param("-", "relative singular value below which basis directions are dropped", 0.0, 0.1)
     max_order: int = param("-", "largest order of the Krylov (or POD) basis", 2, 1000)
     order: int = param("-", "ROM order after balanced truncation (krylov) or POD truncation", 1, 1000)
+    kernel: str = param("-", "the ROM step's mat-vec: auto | python (numpy) | numba (clutch_core.jit)")
 
     def _validate(self) -> None:
         if self.method not in ("krylov", "pod"):
             raise ValueError(f"method: must be 'krylov' or 'pod', got {self.method!r}")
+        if self.kernel not in KERNEL_CHOICES:
+            raise ValueError(f"kernel: must be one of {', '.join(KERNEL_CHOICES)}, got {self.kernel!r}")
 
 
 @dataclass(frozen=True)

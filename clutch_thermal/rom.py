@@ -23,7 +23,10 @@ Either set is ``M``-orthonormalised through the eigen-decomposition of its Gram 
 directions with relative eigenvalue below ``rom.rel_tol`` are dropped, at most
 ``rom.max_order`` are kept.  The ROM is stepped with *the same* scheme as the full model
 (Crank-Nicolson with the step-mean flux, two implicit-Euler half steps at restarts), so the
-ROM-full difference is the projection error alone; each step is one small dense mat-vec.
+ROM-full difference is the projection error alone; each step is one small dense mat-vec,
+``[x_new; y_new] = W [1; q; x]``: numpy's (BLAS) by default, or :func:`rom_matvec` compiled by
+numba (``rom.kernel``, :mod:`clutch_core.jit`); the two differ by the summation order only
+(equal to 1e-12 relative, ``test/test_thermal_models.py``).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import scipy.linalg as sla
 from scipy.sparse.linalg import splu
 import scipy.sparse as sp
 
+from clutch_core import jit
 from clutch_core.interface import ThermalState
 
 from clutch_thermal.fe import ContactPairSystem, FullThermalModel, assemble_contact_pair
@@ -41,7 +45,23 @@ from clutch_thermal.params import ThermalParams
 
 _INF = float("inf")
 
-__all__ = ["krylov_vectors", "m_orthonormal_basis", "pod_basis", "balanced_truncation", "ReducedThermalModel"]
+__all__ = ["krylov_vectors", "m_orthonormal_basis", "pod_basis", "balanced_truncation", "ReducedThermalModel",
+           "rom_matvec"]
+
+
+@jit.jitable
+def rom_matvec(W, u, z):
+    """``z = W u`` by rows, summed left to right (the compiled form of the ROM step's mat-vec)."""
+    for i in range(W.shape[0]):
+        acc = 0.0
+        for j in range(W.shape[1]):
+            acc += W[i, j] * u[j]
+        z[i] = acc
+
+
+def _rom_step(W_cn, W_ie, u, z, use_ie):
+    """One ROM step: ``z = W u`` with the implicit-Euler (restart) or the CN matrix (an entry point)."""
+    rom_matvec(W_ie if use_ie else W_cn, u, z)
 
 
 def krylov_vectors(sys_: ContactPairSystem, shifts, outputs: np.ndarray) -> np.ndarray:
@@ -124,6 +144,8 @@ class ReducedThermalModel:
         self.info = dict(info or {})
         self.t_inf = p.ambient_temp_k
         self._jump = p.restart_jump_w_m2
+        self.kernel = jit.resolve(p.rom.kernel, "rom.kernel")
+        self._kstep = jit.compiled(_rom_step) if self.kernel == "numba" else None
         dt = self.dt_s
         I = np.eye(r)
         # same scheme as the full model: CN, and two implicit-Euler half steps at restarts
@@ -236,11 +258,12 @@ class ReducedThermalModel:
             raise ValueError(f"heat_flux_w_m2: must be finite and >= 0, got {q!r}")
         u, z, y, nxt = self._plan[self._cur]
         u[1] = q
-        if self._restart or abs(q - self._q_prev) > self._jump:
-            np.dot(self._W_ie, u, z)
-            self._restart = False
+        use_ie = self._restart or abs(q - self._q_prev) > self._jump
+        if self._kstep is not None:
+            self._kstep(self._W_cn, self._W_ie, u, z, use_ie)
         else:
-            np.dot(self._W_cn, u, z)
+            np.dot(self._W_ie if use_ie else self._W_cn, u, z)
+        self._restart = False
         self._cur = nxt
         self._q_prev = q
         self._n_steps += 1

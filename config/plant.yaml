@@ -13,6 +13,12 @@
     sim:
       substep_s: 0.005               # [s] plant sub-step; implicit midpoint rule, shuffle mode ~2.7 Hz, disc mode ~9 Hz
       control_period_s: 0.01         # [s] MPC sample time (docs/architecture.md, rates)
+      kernel: python                 # [-] project choice: sub-step kernel auto | python | numba (clutch_core.jit), see below
+      # python = the plain-Python reference; numba = the same source compiled (or an error); auto =
+      # numba when it imports, else python.  Tested equal (test/test_plant_kernels.py).  python by
+      # default: a process that selects numba pays its import and cache load (~1-3 s, and a compile
+      # after each change of clutch_plant/kernels.py), more than it saves in one launch1 x 5 run;
+      # batch runs select numba.  Figures: docs/figures/bench_plant.md
 
     friction:                        # eq. (1)-(2) of the paper and its Figure 2
       alpha: -0.110                  # [-] paper eq. (1), identified from Figure 3 (plateau region)
@@ -33,6 +39,8 @@
       critical_temp_k: 573.15        # [K] 300 degC: the paper's critical point of the facing (abstract, sec. 1, sec. 5); the sweep counts launches to it
       fade_per_k: 0.0                # [1/K] nominal off: fade beyond the Figure 2 table (diagnosis hook)
       mu_floor: 0.02                 # [-] model guard: eq. (2) kept positive at p -> 0 on a hot facing
+      f_corr_temp_c: [100.0, 350.0]  # [degC] knots of the f(theta) correction curve (diagnosis hook; the Figure 2 table's range)
+      f_corr_value: [0.0, 0.0]       # [-] nominal none: added to f(theta), piecewise linear between the knots, end values held
 
     clutch:
       n_pairs: 2                     # [-] paper eq. (3): n = 2 (single disc, two facings)
@@ -43,6 +51,8 @@
       touch_offset_m: 0.0            # [m] nominal 0: kiss-point offset hook (wear / adaptation)
       touch_drift_m_per_k: 0.0       # [m/K] nominal 0: kiss-point drift with temperature (diagnosis hook)
       touch_ref_temp_k: 298.0        # [K] reference temperature of the kiss point (paper: 298 K ambient)
+      touch_corr_temp_c: [25.0, 300.0]   # [degC] knots of the kiss-point correction curve over the cushion temperature (diagnosis hook)
+      touch_corr_m: [0.0, 0.0]       # [m] nominal none: added to the kiss point, piecewise linear, end values held
 
     cushion:                         # section 2.2, Figure 4 (paper ref [28])
       closed_deflection_m: 0.0008    # [m] cushion travel open -> closed, typ. 0.6-1.0 mm
@@ -53,6 +63,8 @@
       softening_per_k: 0.0008        # [1/K] Figure 4 trend: ~15 % less load at 200 degC than at 20 degC
       softening_ref_temp_k: 293.15   # [K] Figure 4: room-temperature curve
       softening_min: 0.5             # [-] model guard: softening saturates
+      load_corr_temp_c: [25.0, 300.0]    # [degC] knots of the clamp-load correction curve over the cushion temperature (diagnosis hook)
+      load_corr_value: [0.0, 0.0]    # [-] nominal none: clamp load x (1 + value), piecewise linear, end values held
 
     actuator:
       stroke_m: 0.010                # [m] throwout bearing stroke (closed at 4 x 2.3 mm = 9.2 mm)

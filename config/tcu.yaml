@@ -14,6 +14,7 @@
       rho: 0.1                     # [-] OSQP default
       adaptive_rho_interval: 25    # [-] fixed (OSQP default 0 = time-based, not reproducible)
       check_termination: 5         # [-] tuning, docs/mpc.md
+      backend: auto                # [-] auto | codegen | python: OSQP's generated C solver per bank member (built on first use, clutch_tcu/osqp_codegen.py) or the Python OSQP API; auto = codegen where a C compiler exists, else python with a log line (docs/mpc.md)
     phases:
       closing:                     # slipping, closing (launch, re-engagement); tuning, docs/mpc.md
         omega_engine_rad_s: 5.0    # [rad/s]

@@ -48,3 +48,8 @@
       rel_tol: 1.0e-9                # [-] docs/thermal.md
       max_order: 120                 # [-] cap of the Krylov basis, docs/thermal.md
       order: 16                      # [-] after balanced truncation: error/cost study in bench/bench_thermal.py, docs/thermal.md
+      kernel: python                 # [-] project choice: the ROM step's mat-vec auto | python | numba (clutch_core.jit)
+      # python = numpy (BLAS), the reference; numba = the compiled loop (equal to 1e-12 relative,
+      # test/test_thermal_models.py); auto = numba when it imports.  python: the compiled step is no
+      # faster (the step's cost is its Python API, docs/figures/bench_plant.md) and a node would pay
+      # numba's import and cache load

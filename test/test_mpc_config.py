@@ -17,6 +17,7 @@ def test_shipped_tcu_parameters_load_and_meet_the_issue_limits():
     ("horizon: 20", "horizon: -3", "horizon"),
     ("slip_rad_s: 1.0 ", "slip_rad_s: .nan ", "phases.lockup.slip_rad_s"),
     ("lockup_slip_rad_s: 20.0", "lockup_slip_rad_s_typo: 20.0", "scheduler.lockup_slip_rad_s"),
+    ("backend: auto", "backend: fast", "osqp.backend"),              # not auto / codegen / python
 ])
 def test_bad_tcu_parameter_names_file_and_field(tmp_path, old, new, field):
     text = default_tcu_path().read_text()

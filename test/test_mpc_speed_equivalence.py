@@ -5,8 +5,6 @@ results; the full old-vs-new closed-loop comparison is ``bench/bench_mpc_equival
 (needs a copy of the old code).  These tests pin the invariants that comparison relies on,
 against the straightforward formulas the old code used (written out here):
 
-* the direct osqp-extension calls of :class:`clutch_tcu.osqp_adapter.OsqpAdapter` give the same
-  closed loop as the public ``osqp.OSQP`` API (all bank members: launch + up-shift);
 * in-place/broadcast writes equal the ``np.tile`` forms (affine term, ``A``/``B`` entries);
 * the smoothed reference rates equal ``np.convolve`` of the ``np.concatenate``-padded
   ``np.diff``; the road-load helpers equal :func:`clutch_tcu.mmpc.road_load_nm`'s array
@@ -16,10 +14,8 @@ against the straightforward formulas the old code used (written out here):
 import numpy as np
 import pytest
 
-from clutch_plant.lumped_thermal import LumpedThermalModel
 from clutch_plant.plant import road_load_force_n, road_load_slope_n_s_m
 from clutch_plant.scenario import load_scenario, scenario_plant_params
-from clutch_sim.simulator import simulate
 from clutch_tcu.mmpc import MmpcController, road_load_nm
 from clutch_tcu.tcu_params import load_tcu_params
 
@@ -29,26 +25,6 @@ def setup():
     sc = load_scenario("launch_upshift")
     pp = scenario_plant_params(sc)
     return sc, pp, MmpcController(sc, pp, load_tcu_params())
-
-
-def _closed_loop(sc, pp, public_api: bool):
-    ctrl = MmpcController(sc, pp, load_tcu_params())
-    if public_api:
-        for m in ctrl.bank.members.values():
-            m.osqp.ext = None                 # the adapter falls back to osqp.OSQP's API
-    res = simulate(sc, pp, ctrl, LumpedThermalModel(pp, pp.sim.control_period_s), 1)
-    return ctrl, res.series
-
-
-def test_direct_osqp_calls_equal_the_public_api_in_closed_loop(setup):
-    sc, pp, _ = setup
-    fast, a = _closed_loop(sc, pp, public_api=False)
-    assert all(m.osqp.fast for m in fast.bank.members.values())   # osqp 1.x
-    _, b = _closed_loop(sc, pp, public_api=True)
-    for k in ("actuator_pos_cmd_m", "engine_torque_cmd_nm", "omega_engine_rad_s",
-              "omega_clutch_rad_s", "clutch_torque_est_nm", "mode"):
-        assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), k
-    assert set(np.asarray(a["mode"]).tolist()) >= {0, 1, 2, 3, 4, 5}      # every member ran
 
 
 def test_in_place_qp_writes_equal_the_tiled_forms(setup):

@@ -1,6 +1,7 @@
 """Full FE model and ROM: energy balance, ROM accuracy, paper trends, CLI (issue #3)."""
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from clutch_thermal.geometry import build_geometry
 from clutch_thermal.flux import repeat_cycle, synthetic_launch
 from clutch_core.geometry import FacingRadii
 from clutch_thermal.params import load_thermal_params
-from clutch_thermal.rom import ReducedThermalModel
+from clutch_thermal.rom import ReducedThermalModel, rom_matvec
 
 RADII = FacingRadii(0.0775, 0.115)   # plant values (config/plant.yaml)
 DT = 0.01
@@ -159,3 +160,25 @@ def test_cli_bad_flux_file_is_one_line_exit_2(tmp_path, monkeypatch, capsys, tex
     assert rc == 2
     assert len(err.strip().splitlines()) == 1 and needle in err and "Traceback" not in err
     assert keep.read_text() == "earlier result\n"     # nothing already written is lost
+
+
+def test_rom_step_compiled_matvec_equals_numpy(params):
+    """``rom.kernel: numba`` (the compiled loop of :func:`rom_matvec`) against numpy's mat-vec (the
+    reference): the same products summed in another order, so equal to 1e-12 relative, over five
+    launch-1 cycles with restarts (implicit-Euler half steps) and random flux jumps; the loop run as
+    plain Python is the same function (checked against numpy too)."""
+    numba = pytest.importorskip("numba")   # noqa: F841  (the pure path needs no numba)
+    sys_ = assemble_contact_pair(params, RADII)
+    p_nb = dataclasses.replace(params, rom=dataclasses.replace(params.rom, kernel="numba"))
+    ref = ReducedThermalModel.build(params, RADII, DT, system=sys_)
+    got = ReducedThermalModel.build(p_nb, RADII, DT, system=dataclasses.replace(sys_, params=p_nb))
+    assert (ref.kernel, got.kernel) == ("python", "numba")
+    rng = np.random.default_rng(5)
+    q = np.concatenate([_flux("launch1", 5), rng.uniform(0.0, 6e5, 500) * (rng.random(500) < 0.3)])
+    y_ref, y_got = run_flux(ref, q), run_flux(got, q)
+    np.testing.assert_allclose(y_got, y_ref, rtol=1e-12, atol=0.0)
+    assert y_ref.max() > 400.0
+    W, u = ref._W_cn, rng.uniform(-1.0, 1.0, ref._W_cn.shape[1])
+    z = np.zeros(W.shape[0])
+    rom_matvec(W, u, z)
+    np.testing.assert_allclose(z, W @ u, rtol=1e-12, atol=1e-12 * np.abs(W).sum(axis=1).max())
