@@ -31,6 +31,8 @@ __all__ = ["add_parser", "run"]
 #: the ROS side of ``clutch run`` (imports rclpy): loaded when the command runs, so that the
 #: other sub-commands of ``clutch`` never import rclpy
 GRAPH_RUN_MODULE = "clutch_ros.graph_run"
+#: ``--composed``: the three nodes and the recorder in one process (imports rclpy too)
+COMPOSED_MODULE = "clutch_ros.composed"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -56,6 +58,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--ros2-run", action="store_true",
                    help="start the nodes through the installed <prefix>/lib/clutch_tcu executables "
                         "(what `ros2 run clutch_tcu <node>` starts) instead of `python -m`")
+    p.add_argument("--composed", action="store_true",
+                   help="the three nodes and the recorder in one process, one wait set (clutch_ros.composed); "
+                        "default: separate node processes (the HIL set-up)")
+    p.add_argument("--rt-priority", type=int, default=0, metavar="P",
+                   help="with --realtime: run the nodes under SCHED_FIFO priority P (1-99; root, CAP_SYS_NICE "
+                        "or RLIMIT_RTPRIO; refused: they run as without); default 0: normal scheduling")
     p.add_argument("--json", action="store_true", help="print the bag summary as JSON")
     return p
 
@@ -70,9 +78,10 @@ def run(args) -> int:
     extra = graph_run.parse_extra(args.param)
     bag = Path(args.bag) if args.bag else default_bag(args.scenario)
     cycles = load_scenario(args.scenario).load_cycles if args.engagements is None else args.engagements
-    res = graph_run.run_graph(args.scenario, cycles, bag, realtime=args.realtime, controller=args.controller,
-                    domain_id=args.domain_id, progress=not args.no_progress, extra_params=extra,
-                    wrappers=args.ros2_run)
+    runner = importlib.import_module(COMPOSED_MODULE).run_composed if args.composed else graph_run.run_graph
+    res = runner(args.scenario, cycles, bag, realtime=args.realtime, controller=args.controller,
+                 domain_id=args.domain_id, progress=not args.no_progress, extra_params=extra,
+                 wrappers=args.ros2_run, rt_priority=args.rt_priority)
     n = sum(res.get("messages", {}).values())
     if res["signal"] is not None:
         name = signal.Signals(res["signal"]).name

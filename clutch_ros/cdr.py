@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import struct
 
-__all__ = ["joint_state", "clock", "temperature", "StringTable"]
+__all__ = ["joint_state", "clock", "temperature", "diagnostic_array", "StringTable"]
 
 _HEAD = b"\x00\x01\x00\x00"
 _II = struct.Struct("<iI")
@@ -82,6 +82,27 @@ def temperature(temp_c: float, stamp_ns: int, frame_id: str) -> bytes:
         mid += _pad(8 + len(mid), 8)
         _TEMP_CACHE[frame_id] = mid
     return _HEAD + _II.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000) + mid + _DD.pack(temp_c, 0.0)
+
+
+def diagnostic_array(stamp_ns: int, level: int, name: str, message: str, hardware_id: str,
+                     values) -> bytes:
+    """``diagnostic_msgs/DiagnosticArray`` with one status (``values``: (key, value) strings).
+
+    Encoded here, not by rclpy, for its zero padding: rmw's serialization of a message object
+    leaves whatever its buffer held in the padding after a string, so two runs with the same
+    diagnostics gave different bytes (the determinism test compares the bag bytes)."""
+    out = bytearray(_HEAD)
+    out += _II.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+    out += _string(b"")                          # frame_id
+    out += _pad(len(out) - 4, 4) + _I.pack(1)    # one status
+    out += bytes((level,))
+    for text in (name, message, hardware_id):
+        out += _pad(len(out) - 4, 4) + _string(text.encode())
+    out += _pad(len(out) - 4, 4) + _I.pack(len(values))
+    for k, v in values:
+        out += _pad(len(out) - 4, 4) + _string(k.encode())
+        out += _pad(len(out) - 4, 4) + _string(v.encode())
+    return bytes(out)
 
 
 # -- decoding (raw subscriptions: ~5 us instead of ~30 us for taking a message object) ------

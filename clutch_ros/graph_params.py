@@ -35,6 +35,9 @@ class RunParams:
     scenario: str = param("-", "scenario name (config/scenarios) or path to a scenario YAML")
     engagements: int = param("-", "number of load cycles; 0: the scenario's load_cycles (paper section 5: 5)",
                              0, 1000)
+    autostart: bool = param("-", "true: the node configures and activates itself at start (a node started "
+                            "alone runs); false: a managed node waiting for lifecycle transitions "
+                            "(`clutch run`, the launch file)")
 
     def engagements_of(self, scenario) -> int:
         return self.engagements or scenario.load_cycles

@@ -23,13 +23,15 @@ import time
 from pathlib import Path
 
 import rclpy
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from clutch_core import topics as T
 from clutch_core.config import ConfigError
 from clutch_plant.scenario import load_scenario, scenario_plant_params
 from clutch_ros.graph_params import GRAPH_KEY, PlantGraphParams
-from clutch_ros.launcher import NodeProcess, allocate_domain, node_env
+from clutch_ros.launcher import NodeProcess, allocate_domain, node_env, set_fifo, set_normal
+from clutch_ros.lifecycle_ctl import LifecycleClient, TransitionFailed
 from clutch_ros.lockstep import Poller
 from clutch_ros.node_common import batch_dds_threads, pin_process, set_process_affinity
 from clutch_ros.params import Block, load_block, shipped_files
@@ -44,7 +46,8 @@ NODES = (
     ("plant_node", "clutch_ros.plant_node"),
 )
 
-#: topic -> publishers the recorder must have discovered before the plant may start
+#: topic -> publishers the recorder must have matched before the plant may start (/clock:
+#: lockstep only)
 EXPECTED_PUBLISHERS = {
     "/clock": 1, "commands": 1, "truth/driveline": 1, "truth/clutch_state": 1,
     "truth/interface_temp_mean": 1, "observer/estimate": 1, "observer/interface_temp_mean": 1,
@@ -65,6 +68,8 @@ def node_commands(scenario_arg: str, scenario, engagements: int, *, realtime: bo
         for f in shipped_files(name, scenario):
             args += ["--params-file", str(f)]
         args += ["-p", f"scenario:={scenario_arg}", "-p", f"engagements:={engagements}"]
+        if recorder:
+            args += ["-p", "autostart:=false"]      # managed: clutch run drives the lifecycle
         if name != "thermal_node":
             args += ["-p", f"graph.realtime:={'true' if realtime else 'false'}"]
         if name != "plant_node" and not realtime:
@@ -176,7 +181,7 @@ class GraphControl:
         old = self.procs[name]
         if old.poll() is None:
             old.stop()
-        self.procs[name] = self._start(name)
+        self.procs[name] = self._start(name, autostart=True)
         self.restart_expected.discard(name)
         self.events.append((time.monotonic(), "restart", name))
 
@@ -197,6 +202,57 @@ class GraphControl:
             return 0
 
 
+#: the order in which `clutch run` configures and activates the nodes (the plant last: its
+#: activation opens its start gate)
+BRING_UP = ("thermal_node", "tcu_node", "plant_node")
+
+
+def _bring_up(procs, stop, keep_recording, timeout_s: float = 120.0) -> None:
+    """Configure the managed nodes (the three at once, requests in BRING_UP order), then
+    activate them one after the other, through their standard lifecycle services."""
+    def abort():
+        if stop["sig"] is not None:
+            raise _Stop(stop["sig"])
+        for name, p in procs.items():
+            rc = p.poll()
+            if rc == 2:
+                raise ConfigError(p.last_error_line() or f"{name}: refused to start (exit 2)")
+            if rc is not None:
+                raise _NodeDied(name)
+        keep_recording()
+        return None
+
+    client = LifecycleClient(None, BRING_UP)
+    try:
+        _transitions(client, procs, abort, timeout_s)
+    except _NodeDied:
+        return                  # the run loop sees the dead node and ends the run (exit 1)
+    finally:
+        client.destroy()
+
+
+class _NodeDied(Exception):
+    pass
+
+
+def _transitions(client, procs, abort, timeout_s: float) -> None:
+    missing = client.wait_ready(timeout_s, abort)
+    if missing:
+        raise RuntimeError(f"lifecycle services of {', '.join(missing)} not there after {timeout_s:g} s")
+    try:
+        client.transition(BRING_UP, "configure", timeout_s, abort)
+    except TransitionFailed as exc:
+        if exc.why == "refused":
+            p = procs[exc.node]
+            time.sleep(0.2)             # the node's one-line error is its last output
+            raise ConfigError(p.last_error_line() or f"{exc.node}: refused its parameters") from None
+        raise RuntimeError(str(exc)) from None
+    try:
+        client.in_order(BRING_UP, "activate", timeout_s, abort)
+    except TransitionFailed as exc:
+        raise RuntimeError(str(exc)) from None
+
+
 def wrapper_executable(name: str) -> str:
     """``<prefix>/lib/clutch_tcu/<name>``, found the way ``ros2 run`` does (AMENT_PREFIX_PATH)."""
     prefix = None
@@ -212,10 +268,25 @@ def wrapper_executable(name: str) -> str:
     return str(exe)
 
 
+def check_run_args(scenario_arg: str, engagements: int, bag, realtime: bool, rt_priority: int):
+    """The checks of a ``clutch run`` (separate processes or composed) before anything starts;
+    -> ``(bag Path, scenario)``; bad input raises :class:`ConfigError` naming the flag."""
+    if rt_priority > 0 and not realtime:
+        raise ConfigError("--rt-priority: only with --realtime (a lockstep graph computes all the time)")
+    if engagements < 1:
+        raise ConfigError(f"--engagements: must be >= 1 (got {engagements})")
+    bag = Path(bag)
+    if bag.exists():
+        raise ConfigError(f"{bag}: --bag: exists already (rosbag2 directories are never overwritten)")
+    if not bag.parent.exists():
+        raise ConfigError(f"{bag}: --bag: parent directory does not exist")
+    return bag, load_scenario(scenario_arg)
+
+
 def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool = False,
               controller: str | None = None, domain_id: int | None = None, progress: bool = True,
               extra_params: dict[str, list[str]] | None = None, log_dir: Path | None = None,
-              on_progress=None, wrappers: bool = False, grace_s: float = 1.0) -> dict:
+              on_progress=None, wrappers: bool = False, grace_s: float = 1.0, rt_priority: int = 0) -> dict:
     """Run the graph once; returns a dict with the outcome (raises ConfigError on bad input).
 
     Keys: ``completed`` (bool), ``signal`` (None or signum), ``bag`` (path), ``messages``
@@ -224,16 +295,10 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
     use it to kill/restart nodes).  ``wrappers``: start the nodes through the installed
     ``lib/clutch_tcu/<node>`` executables (what ``ros2 run`` starts) instead of ``python -m``.
     A node that dies mid-run ends the run after ``grace_s`` more seconds of recording
-    (``completed`` False), so the survivors' reaction is in the bag.
+    (``completed`` False), so the survivors' reaction is in the bag.  ``rt_priority`` > 0 (real
+    time only): the node processes under ``SCHED_FIFO`` (:func:`clutch_ros.launcher.set_fifo`).
     """
-    if engagements < 1:
-        raise ConfigError(f"--engagements: must be >= 1 (got {engagements})")
-    bag = Path(bag)
-    if bag.exists():
-        raise ConfigError(f"{bag}: --bag: exists already (rosbag2 directories are never overwritten)")
-    if not bag.parent.exists():
-        raise ConfigError(f"{bag}: --bag: parent directory does not exist")
-    scenario = load_scenario(scenario_arg)
+    bag, scenario = check_run_args(scenario_arg, engagements, bag, realtime, rt_priority)
     pp = scenario_plant_params(scenario)
     tc = pp.sim.control_period_s
     n_steps = int(round(scenario.cycle_s / tc)) * engagements
@@ -268,7 +333,9 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
     try:
         rclpy.init(args=["--ros-args", "--log-level", "warn"], signal_handler_options=SignalHandlerOptions.NO)
         ctx_init = True
-        node = rclpy.create_node(RECORDER_NODE)
+        # the recorder's clock is ROS time: simulated time (/clock) in lockstep, as
+        # `ros2 bag record --use-sim-time`; its log time is that clock at reception
+        node = rclpy.create_node(RECORDER_NODE, parameter_overrides=[Parameter("use_sim_time", value=not realtime)])
         depth = 1000
         # every topic but the measurements first: the plant starts stepping only when the
         # recorder subscribes to the measurements, which it does once it has discovered every
@@ -278,6 +345,8 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
             "clutch_tcu.scenario": scenario.name, "clutch_tcu.engagements": str(engagements),
             "clutch_tcu.mode": "realtime" if realtime else "lockstep"})
         poller = Poller(node, recorder.subscriptions, sigint=False)
+        # the recorder's start gate: every expected writer discovered, each matched by its reader
+        expected = {t: n for t, n in EXPECTED_PUBLISHERS.items() if not (realtime and t == T.CLOCK)}
         # the recorder is off the control path: its DDS threads (one wake-up per message)
         # must not preempt the nodes' (SCHED_BATCH: same CPU share, no wake-up preemption)
         batch_dds_threads(("dds.",))
@@ -286,13 +355,21 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
         pin_process(_recorder_cpu_index(cmds["plant_node"]))
         modules = dict(NODES)
 
-        def start(name):
-            return NodeProcess(name, modules[name], cmds[name], env, log_dir,
+        def start(name, autostart=False):
+            # a restarted node (fault tests) comes up alone: autostart, as under a supervisor
+            args = cmds[name] + (["-p", "autostart:=true"] if autostart else [])
+            return NodeProcess(name, modules[name], args, env, log_dir,
                                executable=wrapper_executable(name) if wrappers else None, cpus=mask0)
         for name, _ in NODES:
             procs[name] = start(name)
         ctl = GraphControl(procs, start)
-        last_ns = (n_steps) * int(round(tc * 1e9))
+        _bring_up(procs, stop, lambda: poller.take_all())
+        dt_ns = int(round(tc * 1e9))
+        last_ns = (n_steps) * dt_ns
+        # the stamps' t0 (plant_node docstring): 0 in lockstep; in real time the plant's ROS
+        # time at step 0 = the first truth sample's stamp - dt (the plant's start gate matched
+        # the recorder before it)
+        epoch_ns = 0 if not realtime else None
         final_topics = [T.TRUTH_DRIVELINE, T.TRUTH_CLUTCH_STATE, T.OBSERVER_ESTIMATE]
         plant_done_at = None
         dead: dict[str, tuple[float, int]] = {}
@@ -302,15 +379,28 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
                 # the recorder is not on the control path: let messages pile up a little
                 # and take them in batches (fewer wake-ups: ~3x less CPU per message)
                 time.sleep(0.005)
-            if not gate_open and all(node.count_publishers(t) >= n for t, n in EXPECTED_PUBLISHERS.items()):
+            if recorder.refresh():              # publishers discovered: subscriptions changed
+                poller.destroy()
+                poller = Poller(node, recorder.subscriptions, sigint=False)
+            # (and the recorder matched with every publisher it discovered: a volatile
+            # stream's first messages reach the bag)
+            if not gate_open and all(node.count_publishers(t) >= n for t, n in expected.items()) \
+                    and recorder.matched():
                 recorder.add(T.MEASUREMENTS, T.TOPIC_TYPES[T.MEASUREMENTS])
                 poller.destroy()
                 poller = Poller(node, recorder.subscriptions, sigint=False)
                 gate_open = True
+                if rt_priority > 0:     # the nodes have started (every publisher is up): real time now
+                    result["scheduling"] = {name: set_fifo(p.pid, rt_priority) for name, p in procs.items()}
+                    # the recorder too (one priority below): a normal recorder preempted while it
+                    # holds a lock of the shared-memory transport would stall a node's publish
+                    result["scheduling"][RECORDER_NODE] = set_fifo(os.getpid(), max(1, rt_priority - 1))
             # simulated time: the truth sample of every step (/clock goes out every
             # graph.clock_every_steps steps and at the end)
+            if epoch_ns is None and T.TRUTH_DRIVELINE in recorder.first_stamp_ns:
+                epoch_ns = recorder.first_stamp_ns[T.TRUTH_DRIVELINE] - dt_ns
             sim_s = max(recorder.last_stamp_ns.get(T.CLOCK, 0),
-                        recorder.last_stamp_ns.get(T.TRUTH_DRIVELINE, 0)) * 1e-9
+                        recorder.last_stamp_ns.get(T.TRUTH_DRIVELINE, 0) - (epoch_ns or 0)) * 1e-9
             if sim_s > 0.0 and "t_first_step" not in result:
                 result["t_first_step"] = time.monotonic()
                 cpu_first, msgs_first = time.process_time(), recorder.total()
@@ -343,13 +433,13 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
                 result["node_exit"].update(expired)
                 break
             if plant_done_at is not None:
-                complete = all(recorder.has_stamp(t, last_ns) for t in final_topics)
+                complete = all(recorder.has_stamp(t, last_ns + (epoch_ns or 0)) for t in final_topics)
                 if complete or time.monotonic() - plant_done_at > 5.0:
                     # take what is still in flight, then stop
                     end = time.monotonic() + 0.3
                     while time.monotonic() < end:
                         poller.spin_once(0.05)
-                    result["completed"] = bool(recorder.has_stamp(T.TRUTH_DRIVELINE, last_ns))
+                    result["completed"] = bool(recorder.has_stamp(T.TRUTH_DRIVELINE, last_ns + (epoch_ns or 0)))
                     # simulated time over the wall time of the stepping alone (start-up excluded)
                     run_wall = result.get("t_last_step", plant_done_at) - result.get("t_first_step", t_wall0)
                     result["stepping_wall_s"] = run_wall
@@ -384,6 +474,8 @@ def run_graph(scenario_arg: str, engagements: int, bag: Path, *, realtime: bool 
         lease.release()
         if mask0 is not None:
             set_process_affinity(mask0)
+        if rt_priority > 0:
+            set_normal(os.getpid())
     result["wall_s"] = time.monotonic() - t_wall0
     result["recorder_cpu_s"] = time.process_time() - cpu0
     result["bag_bytes"] = sum(f.stat().st_size for f in bag.glob("*")) if bag.exists() else 0

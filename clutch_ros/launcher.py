@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 from clutch_core.config import config_dir
 
-__all__ = ["DomainLease", "allocate_domain", "node_env", "NodeProcess"]
+__all__ = ["DomainLease", "allocate_domain", "node_env", "NodeProcess", "set_fifo", "set_normal"]
 
 #: ROS_DOMAIN_ID range used for private runs (0 is the default domain users share;
 #: 101..232 is the upper valid range on Linux, REP 2000 / DDS port mapping)
@@ -108,6 +108,38 @@ def fastdds_profiles_file() -> Path | None:
     """``config/fastdds_profiles.xml`` (writer heartbeat period; see the file), if present."""
     p = config_dir() / "fastdds_profiles.xml"
     return p if p.is_file() else None
+
+
+def set_fifo(pid: int, priority: int) -> str:
+    """``SCHED_FIFO`` at ``priority`` for every thread of process ``pid`` (threads it creates later
+    inherit the policy); -> what was set.  For the real-time mode only (``clutch run --realtime
+    --rt-priority P``), once the node has started (its imports and model set-up run as normal
+    threads): a FIFO thread runs before every normal one, so a CPU-bound job on the machine no
+    longer delays a tick or a DDS delivery.  A lockstep node, which computes all the time, must not
+    get it (Linux throttles real-time threads to ``sched_rt_runtime_us``, 95 % of each second, and
+    the rest of the machine would wait).  Needs root, CAP_SYS_NICE or ``RLIMIT_RTPRIO`` >=
+    ``priority``; refused: the node runs as it would without."""
+    if not hasattr(os, "sched_setscheduler") or not os.path.isdir(f"/proc/{pid}/task"):
+        return "SCHED_OTHER (no sched_setscheduler)"
+    try:
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+        return f"SCHED_FIFO {priority}"
+    except ProcessLookupError:
+        return "SCHED_OTHER (process gone)"
+    except OSError as exc:
+        return f"SCHED_OTHER (SCHED_FIFO refused: {exc.strerror})"
+
+
+def set_normal(pid: int) -> None:
+    """Every thread of process ``pid`` back to ``SCHED_OTHER`` (undoes :func:`set_fifo`)."""
+    if not hasattr(os, "sched_setscheduler") or not os.path.isdir(f"/proc/{pid}/task"):
+        return
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass
 
 
 class NodeProcess:

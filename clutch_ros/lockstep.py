@@ -36,9 +36,14 @@ class Poller:
         self.node = node
         self.subs = list(subscriptions)
         self.services = list(node.services) if services else []
-        self._guard = SignalHandlerGuardCondition(context=node.context) if sigint else None
+        # the node's own stop guard (clutch_ros.node_common.ManagedNode.request_stop), else
+        # rclpy's SIGINT guard condition
+        own = getattr(node, "stop_guard", None) if sigint else None
+        self._own_guard = own is not None
+        self._guard = own if own is not None else (SignalHandlerGuardCondition(context=node.context) if sigint else None)
         self._ws = wait_set(node.context, len(self.subs), 1 if self._guard else 0, len(self.services))
         self.interrupted = False
+        self.stale = False
         self.requests_served = 0
 
     def take_all(self) -> int:
@@ -76,13 +81,19 @@ class Poller:
                 srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
                 self.requests_served += 1
 
-    def spin_once(self, timeout_s: float) -> int:
+    def spin_once(self, timeout_s: float, take: bool = True) -> int:
         """Wait up to ``timeout_s`` for messages (or service requests), then take the messages
-        from the ready subscriptions and answer the requests; returns the messages taken."""
+        from the ready subscriptions and answer the requests; returns the messages taken.
+        ``take`` False: only the services (an inactive lifecycle node: its messages wait in
+        the readers' history).  A request that destroyed a subscription (a lifecycle
+        transition) makes this poller stale: nothing more is taken from it."""
+        if self.stale:
+            return 0
         ws = self._ws
         ws.clear_entities()
-        for sub, _ in self.subs:
-            ws.add_subscription(sub.handle)
+        if take:
+            for sub, _ in self.subs:
+                ws.add_subscription(sub.handle)
         for srv in self.services:
             ws.add_service(srv.handle)
         if self._guard is not None:
@@ -90,6 +101,9 @@ class Poller:
         ws.wait(max(0, int(timeout_s * 1e9)))
         if self._guard is not None and ws.get_ready_entities("guard_condition"):
             self.interrupted = True
+        if getattr(self.node, "stop_requested", False):
+            self.interrupted = True
+            return 0
         if not self.node.context.ok():
             self.interrupted = True
             return 0
@@ -97,6 +111,12 @@ class Poller:
             ready_srv = ws.get_ready_entities("service")
             if ready_srv:
                 self._serve(set(ready_srv))
+                live = self.node.subscriptions
+                if any(sub not in live for sub, _ in self.subs):
+                    self.stale = True
+                    return 0
+        if not take:
+            return 0
         ready = set(ws.get_ready_entities("subscription"))
         n = 0
         for sub, handler in self.subs:
@@ -111,6 +131,8 @@ class Poller:
             if self.interrupted or not self.node.context.ok():
                 self.interrupted = True
                 return False
+            if self.stale or not getattr(self.node, "active", True):
+                return done()           # a lifecycle transition paused the node
             left = deadline - time.monotonic()
             if left <= 0.0:
                 return done()
@@ -118,7 +140,7 @@ class Poller:
         return True
 
     def destroy(self) -> None:
-        if self._guard is not None:
+        if self._guard is not None and not self._own_guard:
             try:
                 self._guard.destroy()
             except Exception:  # noqa: BLE001 - already gone at shutdown

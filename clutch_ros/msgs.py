@@ -30,28 +30,33 @@ from clutch_core.units import KELVIN_OFFSET
 NAN = math.nan
 
 
-def publisher_qos(depth: int) -> QoSProfile:
-    """Reliable, KEEP_LAST ``depth``, transient-local (a recorder joining late still gets it)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def subscriber_qos(depth: int) -> QoSProfile:
-    """Reliable, KEEP_LAST ``depth``, volatile: a (re)started node takes only live data."""
+def stream_qos(depth: int) -> QoSProfile:
+    """Every stream (measurements, commands, truth/*, observer/*, /clock, diagnostics, timing),
+    publishers and subscriptions alike: reliable, KEEP_LAST ``depth`` (``graph.qos_depth``:
+    holds a burst, e.g. the recorder taking its messages in batches), volatile - a reader
+    gets live data only (``ros2 topic echo`` prints the current sample, a restarted node takes
+    no history) and any volatile writer (``ros2 topic pub``) is compatible.  Lockstep loses
+    nothing all the same: the plant's first step waits until the recorder's readers are matched
+    (start gate, :mod:`clutch_ros.plant_node`)."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
+#: the names the nodes used before QoS by kind (same profile)
+publisher_qos = subscriber_qos = stream_qos
+
+
 def recorder_qos(depth: int) -> QoSProfile:
-    """The recorder takes the publishers' history too (transient-local)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    """The recorder's readers: volatile (a transient-local reader would be incompatible with
+    the volatile streams); the latched ``graph/parameters`` is published after the start
+    gate, i.e. after the recorder's readers are matched."""
+    return stream_qos(depth)
 
 
 def latched_qos() -> QoSProfile:
+    """Latched state (``graph/parameters``): reliable, KEEP_LAST 1, transient-local - a reader
+    joining late still gets the one sample."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -265,6 +270,14 @@ def diagnostics_msg(stamp_ns_: int, name: str, level: str, message: str, values:
     arr.header.stamp = stamp(stamp_ns_)
     arr.status = [st]
     return arr
+
+
+def diagnostics_cdr(stamp_ns_: int, name: str, level: str, message: str, values: dict) -> bytes:
+    """:func:`diagnostics_msg` as CDR bytes (:func:`clutch_ros.cdr.diagnostic_array`: zero
+    padding, so a run's diagnostics are the same bytes every time)."""
+    return cdr.diagnostic_array(stamp_ns_, int.from_bytes(LEVELS[level], "little") if isinstance(LEVELS[level], bytes)
+                                else int(LEVELS[level]), name, message, "clutch_tcu",
+                                [(str(k), _fmt(v)) for k, v in values.items()])
 
 
 def _fmt(v) -> str:

@@ -30,6 +30,7 @@ from __future__ import annotations
 import ctypes
 import os
 import sys
+import threading
 from typing import Any
 
 __all__ = ["wait_set", "take_message", "take_request", "take_serialized_with_publisher", "parameter_override"]
@@ -127,16 +128,16 @@ class _RawTake:
         return ctypes.string_at(buf.buffer, buf.buffer_length), bytes(self._info.publisher_gid.data)
 
 
-_raw_take: _RawTake | None = None
+_local = threading.local()        # one reusable take buffer per thread (several nodes may share a process)
 
 
 def take_serialized_with_publisher(sub) -> tuple[bytes, bytes] | None:
     """Take one waiting message from the raw rclpy Subscription ``sub``: (CDR bytes, the
     writer's 16-byte DDS gid), or None if there is none."""
-    global _raw_take
-    if _raw_take is None:
-        _raw_take = _RawTake()
-    return _raw_take(sub)
+    take = getattr(_local, "take", None)
+    if take is None:
+        take = _local.take = _RawTake()
+    return take(sub)
 
 
 def parameter_override(node, name: str) -> Any | None:

@@ -30,10 +30,9 @@ graph.lockstep_timeout_s / graph.lockstep_ticks_per_timeout)`` in lockstep.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
-
-from rclpy.node import Node
 
 from clutch_core import topics as T
 from clutch_core.interface import ClutchTemps
@@ -43,8 +42,8 @@ from clutch_ros import msgs as M
 from clutch_ros import steptrace as TR
 from clutch_ros import validate as V
 from clutch_ros.graph_params import TcuGraphParams
-from clutch_ros.lockstep import spin_fast
-from clutch_ros.node_common import declare_node_params, gate, node_main
+from clutch_ros.lockstep import Poller
+from clutch_ros.node_common import ManagedNode, gate, node_main
 from clutch_ros.params import Block
 from clutch_sim.cores import period_ns
 from clutch_sim.factory import make_controller
@@ -55,12 +54,20 @@ NODE_NAME = "tcu_node"
 BLOCKS = (Block(None, TcuParams), Block("graph", TcuGraphParams))
 
 
-class TcuNode(Node):
-    def __init__(self, argv=None):
-        super().__init__(NODE_NAME)
+class TcuNode(ManagedNode):
+    """The TCU as a managed node: configure builds the controller, the supervisor and the
+    endpoints; while inactive it takes no message and sends no command."""
 
-        self.scenario, engagements, (self.tcu_params, self.graph) = declare_node_params(
-            self, NODE_NAME, sys.argv if argv is None else argv, BLOCKS)
+    NODE_NAME = NODE_NAME
+    BLOCKS = BLOCKS
+
+    def __init__(self, argv=None, **node_kwargs):
+        self.sub_meas = self.sub_est = None
+        self._ents: list = []
+        super().__init__(argv, **node_kwargs)
+
+    def build(self, scenario, engagements, values) -> None:
+        self.scenario, (self.tcu_params, self.graph) = scenario, values
         self.plant_params = scenario_plant_params(self.scenario)
         self.controller = make_controller(self.graph.controller, self.scenario, self.plant_params,
                                               self.tcu_params)
@@ -77,25 +84,51 @@ class TcuNode(Node):
         self.meas_gate = V.TopicGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS), window_ns)
         self.est_gate = V.TopicGate("thermal_node", lambda: M.publishers(self, T.OBSERVER_ESTIMATE), window_ns)
         self._inputs_final = False
-        qos = M.publisher_qos(g.qos_depth)
-        sub_qos = M.subscriber_qos(g.qos_depth)
-        self.pub_cmd = self.create_publisher(M.JointState, T.COMMANDS, qos)
-        self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
-        self.pub_timing = self.create_publisher(M.DiagnosticArray, T.TIMING, qos)
+        # wire stamps <-> steps: real time t0 + k*dt (t0 from measurement 0), lockstep k*dt;
+        # commands carry the stamp of the measurement they answer (t0 + k*dt)
+        self.step_clock = V.StepClock(g.realtime)
+        self._early_est: list = []      # real time: estimates that came before measurement 0
+        qos = sub_qos = M.stream_qos(g.qos_depth)
+        self.pub_cmd = self.create_lifecycle_publisher(M.JointState, T.COMMANDS, qos)
+        self.pub_diag = self.create_lifecycle_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
+        self.pub_timing = self.create_lifecycle_publisher(M.DiagnosticArray, T.TIMING, qos)
         # raw subscriptions: the CDR bytes are decoded by clutch_ros.cdr (same values).  The
         # measurements one only once the start gate is open (_open_gate)
         self._sub_qos = sub_qos
         self.sub_meas = None
         self.sub_est = self.create_subscription(M.JointState, T.OBSERVER_ESTIMATE, self.on_estimate, sub_qos,
                                                 raw=True)
-        # wall-clock (steady) ticks, served by spin_fast: the control period in real time,
+        # wall-clock (steady) ticks (ManagedNode.tick_work): the control period in real time,
         # a fraction of the lockstep timeout in lockstep
         if g.realtime:
             self.tick_period_s, self.on_tick = self.plant_params.sim.control_period_s, self.on_period
         else:
             self.tick_period_s = min(g.lockstep_tick_max_s, g.lockstep_timeout_s / g.lockstep_ticks_per_timeout)
             self.on_tick = self.on_lockstep_timer
+        self._ents = [self.pub_cmd, self.pub_diag, self.pub_timing, self.sub_est]
         self.get_logger().info(f"TCU started ({g.controller}): waiting for its peers")
+
+    def teardown(self) -> None:
+        self.destroy_entities(self.sub_meas, *self._ents)
+        self.sub_meas, self.sub_est, self._ents = None, None, []
+
+    def resumed(self) -> None:
+        """After a pause the wall clock jumped: the supervisor's waits restart now (a paused
+        graph is not a lost plant or observer)."""
+        now = time.monotonic()
+        super().resumed()
+        sup = getattr(self, "sup", None)
+        if sup is None:
+            return
+        if sup.last_meas_wall is not None:
+            sup.last_meas_wall = now
+        if sup.pending is not None:
+            sup.pending = (*sup.pending[:2], now)
+
+    def work(self, poller: Poller) -> bool:
+        """One wait of the active TCU: messages and requests, then the wall-clock tick."""
+        self.tick_work(poller, self.tick_period_s, self.on_tick)
+        return False
 
     def _open_gate(self) -> bool:
         """Start gate (once): the commands readers ``graph.command_readers`` and the estimate
@@ -108,23 +141,27 @@ class TcuNode(Node):
         if gate(self, self.pub_cmd, g.command_readers) or gate(self, self.sub_est, g.estimate_writers):
             return False
         self.sub_meas = self.create_subscription(M.JointState, T.MEASUREMENTS, self.on_measurement, self._sub_qos,
-                                                 raw=True)
+                                                 raw=True)       # ManagedNode.run then rebuilds its wait set
         self.get_logger().info(f"TCU ready ({g.controller}): {self.pub_cmd.topic_name} readers "
                                f"{', '.join(g.command_readers)} and {self.sub_est.topic_name} writers "
                                f"{', '.join(g.estimate_writers)} matched: waiting for measurements")
         return True
 
     # -- outputs of the supervisor -> messages / log lines ---------------------------------
+    def _stamp(self, k: int) -> int:
+        """Step ``k`` -> its wire stamp (``t0 + k*dt``: command ``k`` carries measurement ``k``'s)."""
+        return self.step_clock.stamp_ns(k * self.dt_ns)
+
     def _emit(self, out) -> None:
         if type(out) is CommandOut:
-            self.pub_cmd.publish(M.command_msg(out.cmd, out.slip_rad_s, out.k * self.dt_ns, refs=out.refs,
+            self.pub_cmd.publish(M.command_msg(out.cmd, out.slip_rad_s, self._stamp(out.k), refs=out.refs,
                                                mode_code=out.mode_code, raw=True))
             TR.event("t_pub", out.k)
         elif type(out) is DiagnosticOut:
-            self.pub_diag.publish(M.diagnostics_msg(out.k * self.dt_ns, NODE_NAME, out.level, out.message,
+            self.pub_diag.publish(M.diagnostics_cdr(self._stamp(out.k), NODE_NAME, out.level, out.message,
                                                     out.values))
         elif type(out) is TimingOut:
-            self.pub_timing.publish(M.diagnostics_msg(out.k * self.dt_ns, NODE_NAME, "ok", "timing", out.values))
+            self.pub_timing.publish(M.diagnostics_cdr(self._stamp(out.k), NODE_NAME, "ok", "timing", out.values))
         elif type(out) is LogOut:
             # one call site per severity: rclpy refuses a severity change at one call site
             log = self.get_logger()
@@ -140,8 +177,19 @@ class TcuNode(Node):
     @V.with_publisher
     def on_measurement(self, data: bytes, gid: bytes | None = None) -> None:
         got = M.checked_measurement(data, gid, self.limits, self.graph.input_range_margin, self.meas_gate, self.inputs)
-        if got is not None:
-            self.sup.on_measurement(*got, time.monotonic())
+        if got is None:
+            return
+        ns, meas = got
+        clock = self.step_clock
+        if not clock.known:
+            clock.learn(ns)             # measurement 0: t0 (validate.StepClock)
+            for ens, temps in self._early_est:
+                self.sup.on_estimate(clock.step_ns(ens), temps)
+            self._early_est = []
+        if clock.epoch_ns:              # the supervisor and the controller run on k*dt
+            ns = clock.step_ns(ns)
+            meas = dataclasses.replace(meas, t_s=ns * 1e-9)
+        self.sup.on_measurement(ns, meas, time.monotonic())
 
     @V.with_publisher
     def on_estimate(self, data: bytes, gid: bytes | None = None) -> None:
@@ -153,7 +201,10 @@ class TcuNode(Node):
         except V.Rejected as exc:
             self.inputs.reject(exc, T.OBSERVER_ESTIMATE)
             return
-        self.sup.on_estimate(ns, ClutchTemps(interface_k, cushion_k))
+        if not self.step_clock.known:   # before measurement 0 (real time): kept until it comes
+            self._early_est.append((ns, ClutchTemps(interface_k, cushion_k)))
+            return
+        self.sup.on_estimate(self.step_clock.step_ns(ns), ClutchTemps(interface_k, cushion_k))
 
     def _report_inputs(self) -> None:
         """On the wall-clock tick: the input checks' status (``tcu_node/inputs``) when the counts
@@ -164,7 +215,7 @@ class TcuNode(Node):
             return
         k = max(self.sup.last_k, 0)
         foreign = self.meas_gate.foreign_nodes() + self.est_gate.foreign_nodes()
-        self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
+        self.pub_diag.publish(M.diagnostics_cdr(self._stamp(k), f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
                                                 {"step": k} | c.values()))
         if final:
             self._inputs_final = True
@@ -182,10 +233,6 @@ class TcuNode(Node):
             return
         self.sup.on_period(self.sub_est.get_publisher_count(), self.pub_cmd.get_subscription_count())
         self._report_inputs()
-
-    def run(self) -> int:
-        spin_fast(self, self.tick_period_s, self.on_tick)
-        return 0
 
 
 def main(argv=None) -> int:

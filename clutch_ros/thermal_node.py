@@ -25,32 +25,39 @@ from __future__ import annotations
 
 import sys
 
-from rclpy.node import Node
-
 from clutch_ros import msgs as M
 from clutch_ros import steptrace as TR
 from clutch_ros import validate as V
 from clutch_core import topics as T
 from clutch_ros.graph_params import ThermalGraphParams
-from clutch_ros.node_common import declare_node_params, gate, node_main
+from clutch_ros.node_common import ManagedNode, gate, node_main
 from clutch_ros.params import Block
 from clutch_thermal.params import ThermalParams
 from clutch_plant.scenario import scenario_plant_params
 from clutch_thermal import make_model
 from clutch_sim.loop import ThermalObserver, period_ns
-from clutch_ros.lockstep import spin_fast
+from clutch_ros.lockstep import Poller
 from clutch_plant.params import facing_radii, input_limits
 
 NODE_NAME = "thermal_node"
 BLOCKS = (Block(None, ThermalParams), Block("graph", ThermalGraphParams))
 
 
-class ThermalNode(Node):
-    def __init__(self, argv=None):
-        super().__init__(NODE_NAME)
+class ThermalNode(ManagedNode):
+    """The observer as a managed node: configure builds the ROM and the endpoints; while
+    inactive it takes no command and publishes no estimate."""
 
-        self.scenario, self.engagements, (self.thermal_params, self.graph) = declare_node_params(
-            self, NODE_NAME, sys.argv if argv is None else argv, BLOCKS)
+    NODE_NAME = NODE_NAME
+    BLOCKS = BLOCKS
+    tick_period_s = 0.1         # [s] wall-clock tick (on_tick): start gate, join, matches
+
+    def __init__(self, argv=None, **node_kwargs):
+        self.sub_meas = self.sub_cmd = None
+        self._ents: list = []
+        super().__init__(argv, **node_kwargs)
+
+    def build(self, scenario, engagements, values) -> None:
+        self.scenario, self.engagements, (self.thermal_params, self.graph) = scenario, engagements, values
         self.plant_params = scenario_plant_params(self.scenario)
         rom = make_model("rom", facing_radii(self.plant_params), self.thermal_params)
         self.core = ThermalObserver(rom, self.plant_params)
@@ -58,11 +65,11 @@ class ThermalNode(Node):
         self.total_steps = int(round(self.scenario.cycle_s / self.plant_params.sim.control_period_s)) * self.engagements
 
         g = self.graph
-        qos = M.publisher_qos(g.qos_depth)
-        sub_qos = M.subscriber_qos(g.qos_depth)
-        self.pub_est = self.create_publisher(M.JointState, T.OBSERVER_ESTIMATE, qos)
-        self.pub_temp = {t: self.create_publisher(M.Temperature, t, qos) for t in T.temp_topics("observer")}
-        self.pub_diag = self.create_publisher(M.DiagnosticArray, T.DIAGNOSTICS, qos)
+        qos = sub_qos = M.stream_qos(g.qos_depth)
+        pub = self.create_lifecycle_publisher
+        self.pub_est = pub(M.JointState, T.OBSERVER_ESTIMATE, qos)
+        self.pub_temp = {t: pub(M.Temperature, t, qos) for t in T.temp_topics("observer")}
+        self.pub_diag = pub(M.DiagnosticArray, T.DIAGNOSTICS, qos)
         # raw subscriptions: the CDR bytes are decoded by clutch_ros.cdr (same values)
         self.sub_cmd = self.create_subscription(M.JointState, T.COMMANDS, self.on_command, sub_qos, raw=True)
         self._sub_qos = sub_qos
@@ -76,13 +83,25 @@ class ThermalNode(Node):
         window_ns = int(round(g.stamp_window_s * 1e9))
         self.cmd_gate = V.TopicGate("tcu_node", lambda: M.publishers(self, T.COMMANDS), window_ns)
         self.meas_gate = V.TopicGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS), window_ns)
+        # wire stamps <-> steps: sim time (use_sim_time, lockstep) k*dt; else (real time)
+        # t0 + k*dt, t0 from the first message (measurement 0 in a fresh start)
+        self.step_clock = V.StepClock(not self.get_parameter("use_sim_time").value)
+        self._ents = [self.pub_est, self.pub_diag, self.sub_cmd, *self.pub_temp.values()]
         self.get_logger().info("observer started: waiting for its peers")
+
+    def teardown(self) -> None:
+        self.destroy_entities(self.sub_meas, *self._ents)
+        self.sub_meas, self.sub_cmd, self._ents = None, None, []
+
+    def work(self, poller: Poller) -> bool:
+        self.tick_work(poller, self.tick_period_s, self.on_tick)
+        return False
 
     def on_tick(self) -> None:
         """Say once when the estimates have readers (TCU + recorder): a restart has rejoined.
 
         Also drops the measurements subscription once joined (outside the wait set's dispatch;
-        ``spin_fast`` rebuilds its wait set when the node's subscriptions change)."""
+        ``ManagedNode.run`` rebuilds its wait set when the node's subscriptions change)."""
         if self.joined and self.sub_meas is not None:
             self.destroy_subscription(self.sub_meas)
             self.sub_meas = None
@@ -114,16 +133,21 @@ class ThermalNode(Node):
     def publish_estimate(self, k: int, radial: bool) -> None:
         # the TCU's input first; the three-radius Temperature view every radial_every_steps
         # (CDR bytes: clutch_ros.cdr, same content as the message objects)
-        self.pub_est.publish(M.estimate_msg(self.core.state, k * self.dt_ns, raw=True))
+        ns = self._stamp(k)
+        self.pub_est.publish(M.estimate_msg(self.core.state, ns, raw=True))
         if radial:
-            for topic, msg in M.thermal_msgs(self.core.state, k * self.dt_ns, "observer", raw=True):
+            for topic, msg in M.thermal_msgs(self.core.state, ns, "observer", raw=True):
                 self.pub_temp[topic].publish(msg)
+
+    def _stamp(self, k: int) -> int:
+        """Step ``k`` -> its wire stamp (``t0 + k*dt``; validate.StepClock)."""
+        return self.step_clock.stamp_ns(k * self.dt_ns)
 
     def _join(self, k0: int) -> None:
         """First message seen (a fresh start at k0 = 0, or a restart mid-manoeuvre)."""
         self.joined = True
         self.core.last_k = k0 - 1        # no history before k0: the state starts from initial_temp_k
-        self.pub_diag.publish(M.diagnostics_msg(k0 * self.dt_ns, NODE_NAME, "ok",
+        self.pub_diag.publish(M.diagnostics_cdr(self._stamp(k0), NODE_NAME, "ok",
                                                 "observer joined" if k0 == 0 else f"observer rejoined at step {k0}",
                                                 {"step": k0}))
 
@@ -131,7 +155,7 @@ class ThermalNode(Node):
         """The input checks' status (``thermal_node/inputs``): rejected messages per kind."""
         c = self.inputs
         foreign = self.cmd_gate.foreign_nodes() + self.meas_gate.foreign_nodes()
-        self.pub_diag.publish(M.diagnostics_msg(k * self.dt_ns, f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
+        self.pub_diag.publish(M.diagnostics_cdr(self._stamp(k), f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
                                                 {"step": k} | c.values()))
 
     @V.with_publisher
@@ -141,7 +165,8 @@ class ThermalNode(Node):
         got = M.checked_measurement(data, gid, self.limits, self.graph.input_range_margin, self.meas_gate, self.inputs)
         if got is None:
             return
-        k0 = got[0] // self.dt_ns
+        self.step_clock.learn(got[0])
+        k0 = self.step_clock.step_ns(got[0]) // self.dt_ns
         if k0 > 0:
             return          # a restart mid-run joins on its first command (module docstring)
         self._join(k0)
@@ -161,7 +186,8 @@ class ThermalNode(Node):
         except V.Rejected as exc:
             self.inputs.reject(exc, T.COMMANDS)       # reported with the next diagnostics
             return
-        k = stamp // self.dt_ns
+        self.step_clock.learn(stamp)    # a (re)join on a command: its step is this node's 0
+        k = self.step_clock.step_ns(stamp) // self.dt_ns
         TR.event("o_cmd", k)
         if not self.joined:
             self._join(k)
@@ -176,7 +202,7 @@ class ThermalNode(Node):
         if k1 % self.graph.diagnostics_every_steps == 0 or self.core.n_gap_steps != gaps:
             level = "ok" if self.core.n_gap_steps == 0 else "warn"
             text = "estimating" if level == "ok" else f"{self.core.n_gap_steps} periods without command bridged"
-            self.pub_diag.publish(M.diagnostics_msg(k1 * self.dt_ns, NODE_NAME, level, text, {
+            self.pub_diag.publish(M.diagnostics_cdr(self._stamp(k1), NODE_NAME, level, text, {
                 "step": k1, "gap_steps": self.core.n_gap_steps,
                 "heat_flux_est_w_m2": self.core.heat_flux_w_m2(torque_est, slip)}))
         if (k1 % self.graph.diagnostics_every_steps == 0 and self.inputs.report_due()) or k1 >= self.total_steps:
@@ -184,10 +210,6 @@ class ThermalNode(Node):
         if k1 >= self.total_steps:
             self.get_logger().info(f"finished: {self.inputs.total} input message(s) rejected "
                                    f"({self.inputs.summary()})")
-
-    def run(self) -> int:
-        spin_fast(self, 0.1, self.on_tick)
-        return 0
 
 
 def main(argv=None) -> int:

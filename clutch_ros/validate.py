@@ -15,12 +15,17 @@ Kinds, checked in this order (the first one that fails is counted):
   ``graph.input_range_margin``), a gear that is not an integer, a temperature <= 0 K;
 * ``stamp_behind``: stamped at or before the last message accepted on the topic (old or duplicate);
 * ``stamp_ahead``: stamped beyond the receiver's window: the plant knows its step ``k``
-  exactly (lockstep: nothing after ``t_k``; real time: ``graph.stamp_window_s`` after it);
+  exactly (lockstep: nothing after its stamp ``t_k``; real time: ``graph.stamp_window_s`` after it);
   the other nodes allow ``graph.stamp_window_s`` after their reference (the last measurement
   for an estimate, else the last message accepted from the same publisher);
 * ``foreign_publisher``: a well-formed message from a writer that is not the expected node's
   (:class:`PublisherGate`: the writer's DDS gid against the publishers of the topic by node
   name) - the expected node's messages still win.
+
+Time base: every check compares wire stamps with wire stamps (the receiver's stamped step or
+the last accepted stamp), so it holds for both stamp bases: lockstep ``k*dt`` (sim time) and
+real time ``t0 + k*dt`` (ROS time; ``t0`` the plant's node clock at step 0).  A node maps the
+wire stamps to its steps with :class:`StepClock`.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Iterable
 
-__all__ = ["KINDS", "Rejected", "InputCounter", "PublisherGate", "StampGate", "TopicGate", "check_command",
+__all__ = ["KINDS", "Rejected", "StepClock", "InputCounter", "PublisherGate", "StampGate", "TopicGate", "check_command",
            "check_measurement", "check_estimate", "check_gear", "joint_rows",
            "with_publisher"]
 
@@ -142,6 +147,36 @@ class PublisherGate:
             if not ok:
                 self.foreign_nodes[gid] = names.get(gid, "<not yet discovered>")
         return ok
+
+
+class StepClock:
+    """Wire stamps <-> a node's step time ``k*dt`` (``stamp = t0 + k*dt``).
+
+    Lockstep: ``t0 = 0`` (sim time).  Real time: ``t0`` is learnt from the first accepted
+    message of the plant's time base (:meth:`learn`): in a run's start that is measurement 0
+    (the start gates make it every reader's first message), so ``t0`` is the plant's exactly.
+    A node that (re)joins mid-run takes its first message as its step 0: its step counter is
+    offset, its stamps (``t0 + k*dt``) are still the wire's.
+    """
+
+    def __init__(self, realtime: bool):
+        self.epoch_ns: int | None = None if realtime else 0
+
+    @property
+    def known(self) -> bool:
+        return self.epoch_ns is not None
+
+    def learn(self, stamp_ns: int) -> None:
+        if self.epoch_ns is None:
+            self.epoch_ns = int(stamp_ns)
+
+    def step_ns(self, stamp_ns: int) -> int:
+        """Wire stamp -> ``k*dt`` (the epoch must be known)."""
+        return stamp_ns - self.epoch_ns
+
+    def stamp_ns(self, step_ns: int) -> int:
+        """``k*dt`` -> wire stamp (before the epoch is known: ``k*dt``)."""
+        return step_ns + (self.epoch_ns or 0)
 
 
 class StampGate:

@@ -11,6 +11,7 @@
   ros__parameters:
     scenario: launch1             # [-] manoeuvre of a node started without `-p scenario:=` (config/scenarios/launch1.yaml, the paper's manoeuvre 1), as the ROS demos run their defaults
     engagements: 0                # [-] 0 = the scenario's load_cycles (5, paper section 5), as `clutch run`/`clutch simulate` without -n
+    autostart: true               # [-] project choice: a node started alone (`ros2 run`) configures and activates itself, as the demos run; `clutch run` and the launch file set false and drive the lifecycle services (docs/ros.md, lifecycle)
 /**/plant_node:
   ros__parameters:
     graph:

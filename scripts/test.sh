@@ -12,7 +12,11 @@ export HOME="${HOME:-$PWD}" ROS_LOG_DIR="${ROS_LOG_DIR:-$PWD/.ros_log}"
 .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps --force-reinstall . || exit 1
 workers=$(.venv/bin/python -c "import os; print(max(1, len(os.sched_getaffinity(0))))")
 rc=0
-for pass in "not ros" "ros"; do
+# CLUTCH_LONG_TESTS=1 adds a third pass: the `long` diagnosis checks (interval coverage over 20
+# generated cases, mechanism families, logs of the independent simulator), minutes each
+passes=("not ros and not long" "ros")
+[ "${CLUTCH_LONG_TESTS:-0}" = "1" ] && passes+=("long and not ros")
+for pass in "${passes[@]}"; do
   if [ "$pass" = "ros" ]; then par=(); else par=(-n "$workers"); fi
   .venv/bin/python -m pytest -q -p no:cacheprovider "${par[@]}" -m "$pass" test "$@"
   r=$?

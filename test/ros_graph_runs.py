@@ -29,11 +29,14 @@ def clutch(*args, timeout=300, **popen_kw):
                           timeout=timeout, env=env(), cwd=str(REPO), **popen_kw)
 
 
-def raw_by_topic(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+def raw_by_topic(bag: Path) -> dict[str, list[bytes]]:
+    """The payloads (CDR bytes, header stamps inside) of every topic in the order received.
+    Not the log times: they are the recorder's receive time, which in lockstep follows the
+    last ``/clock`` and so differs between two runs of identical messages."""
     from clutch_analysis.bag import raw_messages
     out: dict[str, list] = {}
-    for topic, _type, t, raw in raw_messages(bag):
-        out.setdefault(topic, []).append((t, raw))
+    for topic, _type, _t, raw in raw_messages(bag):
+        out.setdefault(topic, []).append(raw)
     return out
 
 

@@ -1,5 +1,9 @@
 """The graph's bag is a standard rosbag2: rosbags and the independent mcap + mcap-ros2-support
 readers read the same messages; ``clutch analyze`` reads only the bag and refuses a broken one.
+Its topic names are fully qualified, every topic has the offered QoS of its publishers, and
+its log times are the recorder's receive time (in lockstep: simulated time, the last
+``/clock``); the readers map the names back to the graph's and read the bags of the earlier
+layout (relative names, log time = stamp: the shipped bags) the same way.
 """
 
 import json
@@ -10,7 +14,8 @@ import yaml
 
 import ros_graph_runs as G
 
-pytestmark = pytest.mark.ros
+ros = pytest.mark.ros
+REPO = G.REPO
 
 
 @pytest.fixture(scope="module")
@@ -20,6 +25,7 @@ def bag(graph_runs):
     return path
 
 
+@ros
 def test_bag_is_rosbag2_metadata_version_9_with_one_mcap_file(bag):
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9
@@ -28,10 +34,11 @@ def test_bag_is_rosbag2_metadata_version_9_with_one_mcap_file(bag):
     assert len(files) == 1 and files[0].endswith(".mcap") and (bag / files[0]).is_file()
     topics = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     # /clock every graph.clock_every_steps (10) steps, k = 0, 10, ..., 840, and at the end (845)
-    assert topics["measurements"] == 845 and topics["/clock"] == 85 + 1
+    assert topics["/measurements"] == 845 and topics["/clock"] == 85 + 1
     assert meta["message_count"] == sum(topics.values())
 
 
+@ros
 def test_mcap_and_rosbags_readers_see_the_same_messages(bag):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -44,6 +51,7 @@ def test_mcap_and_rosbags_readers_see_the_same_messages(bag):
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             by_mcap.setdefault(channel.topic, []).append((message.log_time, decoded))
+    assert all(t.startswith("/") for t in by_mcap)
     store = get_typestore(Stores.ROS2_JAZZY)
     by_rosbags = {}
     with Reader(bag) as r:
@@ -51,20 +59,21 @@ def test_mcap_and_rosbags_readers_see_the_same_messages(bag):
             by_rosbags.setdefault(conn.topic, []).append((t, store.deserialize_cdr(raw, conn.msgtype)))
     assert {k: len(v) for k, v in by_mcap.items()} == {k: len(v) for k, v in by_rosbags.items()}
     # spot-check decoded values field by field on the control topics
-    for topic in ("measurements", "commands", "truth/driveline", "truth/clutch_state", "observer/estimate"):
-        a = sorted(by_mcap[topic], key=lambda x: x[0])
-        b = sorted(by_rosbags[topic], key=lambda x: x[0])
+    for topic in ("/measurements", "/commands", "/truth/driveline", "/truth/clutch_state", "/observer/estimate"):
+        a = by_mcap[topic]
+        b = by_rosbags[topic]
         for (ta, ma), (tb, mb) in zip(a[::97], b[::97]):
             assert ta == tb
             assert list(ma.name) == list(mb.name)
             np.testing.assert_array_equal(np.asarray(ma.position), np.asarray(mb.position))
             np.testing.assert_array_equal(np.asarray(ma.velocity), np.asarray(mb.velocity))
             np.testing.assert_array_equal(np.asarray(ma.effort), np.asarray(mb.effort))
-    ta, ma = by_mcap["observer/interface_temp_mean"][-1]
-    tb, mb = by_rosbags["observer/interface_temp_mean"][-1]
+    ta, ma = by_mcap["/observer/interface_temp_mean"][-1]
+    tb, mb = by_rosbags["/observer/interface_temp_mean"][-1]
     assert ma.temperature == mb.temperature and ma.header.stamp.sec == mb.header.stamp.sec
 
 
+@ros
 def test_clutch_analyze_reads_only_the_bag_and_writes_the_figures(bag, tmp_path):
     out = tmp_path
     r = G.clutch("analyze", str(bag), "--plots", str(out), "--json", timeout=120)
@@ -87,6 +96,7 @@ def test_clutch_analyze_reads_only_the_bag_and_writes_the_figures(bag, tmp_path)
     assert all((out / n).stat().st_size > 10_000 for n in names)
 
 
+@ros
 @pytest.mark.parametrize("damage", ["truncated", "garbage", "missing"])
 def test_clutch_analyze_refuses_a_broken_bag_with_one_line(bag, damage, tmp_path):
     d = tmp_path / "bag"
@@ -100,3 +110,59 @@ def test_clutch_analyze_refuses_a_broken_bag_with_one_line(bag, damage, tmp_path
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and str(d) in lines[0] and "Traceback" not in r.stderr, r.stderr
+
+
+@ros
+def test_graph_bag_has_absolute_names_offered_qos_and_receive_log_times(bag):
+    from rosbags.rosbag2 import Reader
+
+    from clutch_analysis.bag import STAMPED_TYPES, cdr_stamp_ns, graph_names
+    from clutch_core import topics as T
+
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    tm = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in meta["topics_with_message_count"]}
+    assert all(n.startswith("/") for n in tm)
+    assert set(graph_names(tm).values()) == set(T.TOPIC_TYPES)
+    for name, m in tm.items():
+        offers = m["offered_qos_profiles"]
+        assert offers, f"{name}: no offered QoS"
+        assert all(o["reliability"] == "reliable" for o in offers), name
+    # the latched run-level message: transient-local (a late subscriber of the replay gets it)
+    assert [o["durability"] for o in tm["/graph/parameters"]["offered_qos_profiles"]] == ["transient_local"]
+    total_ns = 845 * 10_000_000
+    last = -1
+    stamps_after_log = 0
+    with Reader(bag) as r:
+        for c, t, raw in r.messages():
+            assert t >= last
+            last = t
+            assert 0 <= t <= total_ns          # lockstep: simulated time (the recorder's /clock)
+            if c.msgtype in STAMPED_TYPES:
+                stamps_after_log += cdr_stamp_ns(raw) > t
+    # receive time, not the stamp: with /clock every 10 steps most samples arrive "before" it
+    assert stamps_after_log > 0
+
+
+def test_graph_names_take_the_namespace_off_and_keep_clock():
+    from clutch_analysis.bag import graph_names
+
+    ns = graph_names(["/car1/truth/driveline", "/car1/commands", "/clock", "/rosout"])
+    assert ns == {"/car1/truth/driveline": "truth/driveline", "/car1/commands": "commands", "/clock": "/clock",
+                  "/rosout": "/rosout"}
+    assert graph_names(["/truth/driveline", "/commands", "/clock"]) == {
+        "/truth/driveline": "truth/driveline", "/commands": "commands", "/clock": "/clock"}
+    old = ["truth/driveline", "commands", "/clock"]           # the earlier layout: relative names
+    assert graph_names(old) == {n: n for n in old}
+
+
+def test_a_shipped_bag_of_the_earlier_layout_still_reads():
+    """bags/launch1: relative names, log time = header stamp (regenerated after this change)."""
+    from clutch_analysis.bag import raw_messages, read_bag
+
+    path = REPO / "bags" / "launch1"
+    names = {t for t, *_ in raw_messages(path)}
+    d = read_bag(path)
+    assert {"measurements", "commands", "/clock"} <= set(d.counts)
+    assert names == set(d.counts)
+    assert d.series["t_s"].size == int(d.parameters["total_steps"])
+    assert np.all(d.series["command_received"])

@@ -38,22 +38,24 @@ def plant_killed(graph_runs):
 
 
 def test_plant_killed_tcu_detects_stale_data_within_5_periods_and_goes_safe(plant_killed):
-    from clutch_analysis.bag import raw_messages
+    from clutch_analysis.bag import cdr_stamp_ns, raw_messages, stamp_epoch_ns
     from rosbags.typesys import Stores, get_typestore
 
     res, data, bag = plant_killed
     assert not res["completed"]
     dt_ns = data.control_period_ns
-    last_meas_ns = data.series["t_s"][-1] * 1e9       # the plant's last truth sample ~ last measurement
+    # the plant's last truth sample ~ last measurement (t_s counts from the run's t0: real-time
+    # stamps are ROS time t0 + k dt)
+    last_meas_ns = round(data.series["t_s"][-1] * 1e9) + stamp_epoch_ns(data.parameters)
     store = get_typestore(Stores.ROS2_JAZZY)
     safe, meas = [], []
-    for topic, typ, t, raw in raw_messages(bag):
+    for topic, typ, _log_t, raw in raw_messages(bag):       # sample times: the header stamps
         if topic == "commands":
             m = store.deserialize_cdr(raw, typ)
             if m.position[list(m.name).index("mode")] == SAFE_CODE:
-                safe.append(t)
+                safe.append(cdr_stamp_ns(raw))
         elif topic == "measurements":
-            meas.append(t)
+            meas.append(cdr_stamp_ns(raw))
     # (a real-time run on a loaded machine may also go safe earlier, when the plant stalls for
     # 3 periods: that is the same detection; here we look at the reaction to the kill)
     t_last = meas[-1]
@@ -70,6 +72,8 @@ def test_plant_killed_tcu_detects_stale_data_within_5_periods_and_goes_safe(plan
 
 
 def test_real_time_mode_counts_missed_control_deadlines_and_jitter(plant_killed):
+    from clutch_analysis.bag import stamp_epoch_ns
+
     _, data, _ = plant_killed
     md = data.series["missed_deadlines"]
     assert np.all(np.isfinite(md)) and np.all(np.diff(md) >= 0)
@@ -79,7 +83,7 @@ def test_real_time_mode_counts_missed_control_deadlines_and_jitter(plant_killed)
     # the timing report goes out with the truth sample of the same stamp: the two counts
     # agree there (the plant may miss more deadlines after its last report, before the kill)
     steps = np.round(data.series["t_s"] * 1e9 / data.control_period_ns).astype(int)
-    (i,) = np.nonzero(steps == stamp // data.control_period_ns)[0]
+    (i,) = np.nonzero(steps == (stamp - stamp_epoch_ns(data.parameters)) // data.control_period_ns)[0]
     assert float(vals["period_jitter_p99_ms"]) >= 0.0 and float(vals["lateness_p99_ms"]) >= 0.0
     assert int(vals["missed_deadlines"]) == int(md[i])
 

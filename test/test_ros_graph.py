@@ -156,6 +156,77 @@ def test_two_sim_time_runs_give_identical_message_data(run1, graph_runs):
     assert a["timing"] != b["timing"]  # (proves the comparison compares something that can differ)
 
 
+@pytest.fixture(scope="module")
+def realtime_stamped(graph_runs):
+    """A real-time run with a foreign subscriber (``ros_stamp_probe.py``, its own process)
+    noting receive time minus header stamp on ``measurements`` and ``commands``."""
+    import json
+
+    state = {}
+
+    def on_progress(sim_s, ctl):  # noqa: ARG001
+        if "proc" not in state:         # before the first step: the probe matches meanwhile
+            state["proc"] = subprocess.Popen([sys.executable, str(G.REPO / "test" / "ros_stamp_probe.py"), "60"],
+                                             env=G.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                             text=True)
+
+    res, bag = graph_runs("realtime_stamps", realtime=True, on_progress=on_progress)
+    out = state["proc"].communicate(timeout=90)[0]
+    assert res["completed"], G.log_tail(res) + out
+    line = [ln for ln in out.splitlines() if ln.startswith("{")]
+    assert line, out
+    return res, bag, json.loads(line[-1])
+
+
+def test_realtime_stamps_are_ros_time_within_50ms_of_receipt(realtime_stamped):
+    """Real time stamps from the plant's node clock (ROS time): measurement ``k`` at its step's
+    deadline ``t0 + k dt``, command ``k`` with measurement ``k``'s stamp.  At a foreign subscriber
+    (``time.time_ns()`` on arrival) and in the bag (log time = the recorder's receive time) every
+    one arrived after its stamp, the bulk within 50 ms of it; no ``/clock``."""
+    from clutch_analysis.bag import cdr_stamp_ns, raw_messages, read_bag, stamp_epoch_ns
+
+    res, bag, probe = realtime_stamped
+    assert res["messages"].get("/clock", 0) == 0
+    t0 = stamp_epoch_ns(read_bag(bag).parameters)
+    assert abs(t0 * 1e-9 - time.time()) < 3600.0           # ROS (system) time, not k*dt from zero
+    lag = {"measurements": [], "commands": []}
+    stamps = {"measurements": [], "commands": []}
+    for topic, _typ, log_ns, raw in raw_messages(bag):
+        if topic in lag:
+            stamps[topic].append(cdr_stamp_ns(raw))
+            lag[topic].append((log_ns - stamps[topic][-1]) * 1e-6)
+    dt_ns = 10_000_000
+    for topic in lag:
+        st = np.array(stamps[topic])
+        assert st.size == 845 and np.all(np.diff(st) == dt_ns) and st[0] == t0, topic   # t0 + k dt, k = 0..844
+        for where, d in (("bag", np.array(lag[topic])), ("probe", np.array(probe[topic]))):
+            print(f"{topic} receive - stamp at the {where} [ms]: min {d.min():.2f} p50 {np.median(d):.2f} "
+                  f"p99 {np.percentile(d, 99):.2f} max {d.max():.2f} (n {d.size})")
+            assert d.size >= 500, (topic, where)
+            assert d.min() >= -1.0, (topic, where)         # never before its stamp (same host clock)
+            # within 50 ms: the stamp is the step's nominal deadline, so a plant that is late
+            # (a loaded machine: its lateness is in `timing`) adds its lateness to the tail
+            assert np.median(d) < 50.0 and np.mean(d < 50.0) >= 0.9, (topic, where)
+
+
+def test_realtime_bag_analysis_counts_time_from_the_runs_t0(realtime_stamped):
+    """``clutch analyze`` on a real-time bag (stamps ~1.8e9 s): the series and the figures
+    count from t0 and are the nominal ones (docs/ros.md: slip 3.47 s)."""
+    from clutch_analysis.bag import analyze_bag, read_bag
+
+    _, bag, _ = realtime_stamped
+    s = read_bag(bag).series
+    assert s["t_s"][0] == pytest.approx(0.01, abs=1e-9) and s["t_s"][-1] == pytest.approx(8.45, abs=1e-9)
+    rep = analyze_bag(bag)
+    e = rep["engagements"][0]
+    print("real-time launch1 (ROS-time stamps):", e)
+    assert rep["simulated_s"] == pytest.approx(8.45, abs=1e-9) and rep["steps"] == 845
+    assert abs(e["slip_time_s"] - 3.47) <= 0.03, e
+    assert e["tracking_rms_rad_s"] < 0.6, e
+    assert e["observer_error_max_k"] < 1.0, e
+    assert all(0.0 <= f["t_s"] <= 9.0 for f in rep["faults"]), rep["faults"]
+
+
 def _start_clutch_run(bag, *extra):
     return subprocess.Popen([sys.executable, "-m", "clutch_cli.main", "run", "launch1", "-n", "1", "--bag", str(bag),
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=G.env(),

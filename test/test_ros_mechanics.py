@@ -172,6 +172,31 @@ def test_raw_stamp_is_read_from_the_serialized_header():
             assert raw_stamp_ns(serialize_message(msg)) == ns
 
 
+
+def test_step_clock_maps_ros_time_stamps_to_steps_and_is_the_identity_in_lockstep():
+    """validate.StepClock (docs/ros.md "Time"): lockstep stamps are k*dt (t0 = 0, nothing
+    learnt); real time learns t0 from the first stamp only, and k*dt <-> t0 + k*dt both ways,
+    exact in integer ns at ROS-time magnitudes (1.8e18 ns)."""
+    from clutch_ros import cdr
+    from clutch_ros.validate import StepClock
+
+    dt, t0 = 10_000_000, 1_797_502_006_005_716_979
+    lock = StepClock(realtime=False)
+    lock.learn(t0)
+    assert lock.known and lock.epoch_ns == 0 and lock.step_ns(42 * dt) == 42 * dt == lock.stamp_ns(42 * dt)
+    rt = StepClock(realtime=True)
+    assert not rt.known and rt.stamp_ns(3 * dt) == 3 * dt       # before t0: k*dt
+    rt.learn(t0)
+    rt.learn(t0 + 5 * dt)                                       # a later message: t0 stays
+    assert rt.epoch_ns == t0
+    for k in (0, 1, 844, 10**6):
+        assert rt.step_ns(rt.stamp_ns(k * dt)) == k * dt and rt.stamp_ns(k * dt) == t0 + k * dt
+        # and on the wire (JointState header: int32 sec + uint32 nanosec) the stamp is exact
+        table = cdr.StringTable(("a",))
+        assert cdr.parse_joint_state(cdr.joint_state(table, rt.stamp_ns(k * dt), [0.0], [0.0], [0.0]))[0] == \
+            t0 + k * dt
+
+
 # -- parameters ----------------------------------------------------------------------------
 
 def test_params_files_are_taken_from_the_ros_args_only():
@@ -236,13 +261,14 @@ def _node_params(argv, name="tcu_node"):
     """The TCU's parameters declared as the node declares them (run parameters, TcuParams, graph)."""
     import rclpy
 
-    from clutch_ros.node_common import declare_node_params
+    from clutch_ros.node_common import declare_node_params, declare_run_params
     from clutch_ros.tcu_node import BLOCKS
 
     rclpy.init(args=argv)
     node = rclpy.create_node(name)
     try:
-        _, _, (_, g) = declare_node_params(node, name, argv, BLOCKS)
+        params, run = declare_run_params(node, name, argv)
+        _, _, (_, g) = declare_node_params(params, run, name, BLOCKS)
         return node, (g,)
     except Exception:
         node.destroy_node()
@@ -582,3 +608,21 @@ def test_launch_file_compiles_and_names_only_shipped_config_files():
     assert all((root / "config" / n).is_file() for n in names), names
     setup = (root / "setup.py").read_text()
     assert 'glob("config/*.yaml")' in setup and 'glob("config/*.xml")' in setup
+
+
+def test_diagnostics_encoded_directly_decode_as_rclpys_and_have_zero_padding():
+    """``msgs.diagnostics_cdr`` (what the nodes publish) decodes to the same DiagnosticArray as
+    the message object, has its length, and differs from rclpy's serialization only in
+    padding bytes, which are zero here (rmw leaves its buffer's old bytes there, so two runs
+    with the same diagnostics gave different bag bytes)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from clutch_ros import msgs as M
+    for level, values in (("ok", {"step": 12, "x": 1.5}), ("warn", {}), ("error", {"flag": True, "k" * 5: "v" * 7})):
+        obj = M.diagnostics_msg(120_000_000, "thermal_node", level, "estimating", values)
+        raw = M.diagnostics_cdr(120_000_000, "thermal_node", level, "estimating", values)
+        assert deserialize_message(raw, DiagnosticArray) == obj
+        ref = serialize_message(obj)
+        assert len(ref) == len(raw)
+        assert all(raw[i] == 0 for i in range(len(raw)) if raw[i] != ref[i])

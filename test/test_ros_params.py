@@ -53,6 +53,7 @@ def test_parameter_services_answer_within_1s_while_the_graph_runs(mode, graph_ru
         res, rounds, err = _probe_run(graph_runs, tmp_path, "params_lockstep", 3, 25.0)
     else:
         res, rounds, err = _probe_run(graph_runs, tmp_path, "params_realtime", 1, 25.0, realtime=True)
+        assert res["messages"].get("/clock", 0) == 0        # real time: the nodes' system clock, no /clock
     for n in NODES:
         # the first round of a client includes the DDS matching of its request/response pair
         # (0.8 s seen on a loaded box): a warm-up, not a service time

@@ -115,3 +115,69 @@ def test_take_serialized_with_publisher_gives_the_bytes_and_the_writers_endpoint
         assert got[0][0][8:10] == b"w0" or got[1][0][8:10] == b"w0"       # CDR: length, then the text
     finally:
         node.destroy_node()
+
+
+def test_wait_set_reports_a_ready_service_and_take_request_takes_the_request(context):
+    """``wait_set(..., n_services)`` + ``add_service`` + ``get_ready_entities("service")`` and
+    ``take_request`` (the C handle's ``service_take_request``): what the lockstep poller uses to
+    answer the parameter and lifecycle services without an executor."""
+    import rclpy
+    from rcl_interfaces.srv import ListParameters
+    from rclpy.executors import SingleThreadedExecutor
+
+    from clutch_ros.rclpy_private import take_request
+
+    server = rclpy.create_node("private_srv", context=context)
+    client_node = rclpy.create_node("private_cli", context=context)
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(client_node)
+    try:
+        srv = next(s for s in server.services if s.srv_name.endswith("/list_parameters"))
+        assert take_request(srv) is None                       # nothing waiting: None
+        cli = client_node.create_client(ListParameters, "/private_srv/list_parameters")
+        assert cli.wait_for_service(timeout_sec=10.0)
+        fut = cli.call_async(ListParameters.Request())
+        ws = wait_set(context, 0, 0, len(list(server.services)))
+        ready: list = []
+        for _ in range(100):
+            ws.clear_entities()
+            for s in server.services:
+                ws.add_service(s.handle)
+            ws.wait(100_000_000)
+            ready = ws.get_ready_entities("service")
+            if ready:
+                break
+        assert list(ready) == [srv.handle.pointer]             # ready entities = the handles' pointers
+        request, header = take_request(srv)
+        assert isinstance(request, ListParameters.Request)
+        srv.send_response(srv.callback(request, ListParameters.Response()), header)
+        ex.spin_until_future_complete(fut, timeout_sec=10.0)
+        assert fut.done() and "use_sim_time" in fut.result().result.names
+        assert take_request(srv) is None
+    finally:
+        ex.shutdown()
+        client_node.destroy_node()
+        server.destroy_node()
+
+
+def test_lifecycle_services_are_in_node_services_with_synchronous_callbacks(context):
+    """rclpy's LifecycleNode appends its five lifecycle services to ``Node.services`` (a
+    private list it extends) with plain ``callback(request, response)``: the poller of
+    :mod:`clutch_ros.lockstep` serves them from there, like the parameter services."""
+    from lifecycle_msgs.srv import ChangeState, GetState
+    from rclpy.lifecycle import LifecycleNode
+
+    node = LifecycleNode("private_lifecycle", context=context)
+    try:
+        by_name = {s.srv_name.rsplit("/", 1)[-1]: s for s in node.services}
+        assert {"change_state", "get_state", "get_available_states", "get_available_transitions",
+                "get_transition_graph"} <= set(by_name)
+        get = by_name["get_state"]
+        assert get.srv_type is GetState
+        assert get.callback(GetState.Request(), GetState.Response()).current_state.label == "unconfigured"
+        req = ChangeState.Request()
+        req.transition.label = "configure"
+        assert by_name["change_state"].callback(req, ChangeState.Response()).success is True
+        assert get.callback(GetState.Request(), GetState.Response()).current_state.label == "inactive"
+    finally:
+        node.destroy_node()
