@@ -1,6 +1,12 @@
 """Benchmark of ``clutch diagnose`` on generated data with hidden effects (seeded sweep).
 
-For every candidate effect, several seeded magnitudes (drawn in the realistic ranges of
+Default: logs of the *independent* launch simulator (``clutch_analysis/independent.py``, no code
+shared with the replay), the figures of issue #13's Checks (:func:`bench_independent`)::
+
+    python bench/bench_diagnose.py --cases 24 -j 2      # null, effect and sensor-fault cases, 100 Hz / 1 kHz
+    python bench/bench_diagnose.py --quick              # 3 cases
+
+``--own-generator``: the former sweep on the project's own generator.  For every candidate effect, several seeded magnitudes (drawn in the realistic ranges of
 ``config/diagnose.yaml`` ``generator.effects``) and noise levels, plus null cases (nominal
 model, no effect), the generator writes a data set and the diagnosis runs on it.  Printed:
 
@@ -15,8 +21,8 @@ Eriksson cut the clutch torque model error on a heavy truck from 7 % to 3 % of t
 maximum engine torque by adding temperature states (IEEE/ASME Trans. Mechatronics
 20(1), 2015).
 
-    python bench/bench_diagnose.py                 # 8 candidates x 2 magnitudes x 2 noise + 4 null
-    python bench/bench_diagnose.py --quick         # 8 candidates x 1 + 2 null
+    python bench/bench_diagnose.py --own-generator           # 8 candidates x 2 magnitudes x 2 noise + 4 null
+    python bench/bench_diagnose.py --own-generator --quick   # 8 candidates x 1 + 2 null
 """
 
 from __future__ import annotations
@@ -36,14 +42,27 @@ from clutch_analysis.candidates import BatchReplay, candidate_names  # noqa: E40
 from clutch_analysis.diagnose import diagnose, load_settings  # noqa: E402
 from clutch_analysis.generator import draw_effect, generate, load_generator_settings  # noqa: E402
 
+from clutch_plant.params import load_plant_params  # noqa: E402
+from clutch_thermal.params import load_thermal_params  # noqa: E402
+
 import docs_figures  # noqa: E402  (bench/docs_figures.py)
 
+
+
+def timed_diagnosis(data, rs):
+    """``diagnose(data)`` and its seconds, with the peer measured in the same run: one nominal
+    replay of the same data (thermal basis cached) -> ``(result, t_diagnose_s, t_replay_s)``."""
+    t0 = time.perf_counter()
+    res = diagnose(data)
+    t_diag = time.perf_counter() - t0
+    rep = BatchReplay(data, load_plant_params(), load_thermal_params(), rs)
+    t0 = time.perf_counter()
+    rep.run(rep.theta0[None])
+    return res, t_diag, time.perf_counter() - t0
 
 def replay_accuracy() -> int:
     """RMS replay error per channel on noise-free nominal generated data (default recipe)."""
     from clutch_analysis.diagnose import Comparison
-    from clutch_plant.params import load_plant_params
-    from clutch_thermal.params import load_thermal_params
     ds, rs, _ = load_settings()
     data, truth = generate(effects={}, seed=0, noise_scale=0.0)
     rep = BatchReplay(data, load_plant_params(), load_thermal_params(), rs)
@@ -59,10 +78,14 @@ def replay_accuracy() -> int:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--seeds", type=int, default=2, help="magnitudes per candidate")
-    ap.add_argument("--noise", default="1,2", help="noise scales, comma separated")
-    ap.add_argument("--null", type=int, default=2, help="null cases per noise scale")
+    ap.add_argument("--quick", action="store_true", help="a handful of cases (smoke run)")
+    ap.add_argument("--own-generator", action="store_true",
+                    help="the former sweep on the project's own generator (clutch_analysis.generator) instead of "
+                         "the independent simulator")
+    ap.add_argument("--seeds", type=int, default=2, help="--own-generator: magnitudes per candidate")
+    ap.add_argument("--noise", default="1,2", help="--own-generator: noise scales, comma separated")
+    ap.add_argument("--null", type=int, default=2, help="--own-generator: null cases per noise scale")
+    add_independent_arguments(ap)
     ap.add_argument("--json", default=None, help="also write the raw results to this file")
     ap.add_argument("--accuracy", action="store_true",
                     help="only measure the replay twin's own error on noise-free nominal data "
@@ -76,6 +99,8 @@ def main(argv=None) -> int:
 def _bench(args) -> int:
     if args.accuracy:
         return replay_accuracy()
+    if not args.own_generator:
+        return bench_independent(args)
     noises = [1.0] if args.quick else [float(x) for x in args.noise.split(",")]
     seeds = 1 if args.quick else args.seeds
     n_null = 1 if args.quick else args.null
@@ -83,7 +108,7 @@ def _bench(args) -> int:
     _, rs, _ = load_settings()
     cases = []
     for noise in noises:
-        for k, name in enumerate(candidate_names()):
+        for k, name in enumerate(candidate_names("physics")):
             for s in range(seeds):
                 cases.append((name, 1000 * s + 17 * k + int(noise * 100), noise))
         for s in range(n_null):
@@ -94,16 +119,7 @@ def _bench(args) -> int:
         t0 = time.perf_counter()
         data, truth = generate(effects=eff, seed=seed, noise_scale=noise)
         t_gen = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        res = diagnose(data)
-        t_diag = time.perf_counter() - t0
-        # peer measured in the same run: one nominal replay of the same data (thermal basis cached)
-        from clutch_plant.params import load_plant_params
-        from clutch_thermal.params import load_thermal_params
-        rep = BatchReplay(data, load_plant_params(), load_thermal_params(), rs)
-        t0 = time.perf_counter()
-        rep.run(rep.theta0[None])
-        t_rep = time.perf_counter() - t0
+        res, t_diag, t_rep = timed_diagnosis(data, rs)
         j = res.as_json()
         named = [c["name"] for c in j["causes"]]
         row = {"effect": name, "seed": seed, "noise": noise, "values": eff, "verdict": j["verdict"],
@@ -120,7 +136,7 @@ def _bench(args) -> int:
     for r in rows:
         if r["effect"] != "null":
             by[r["effect"]].append(r["first"] == r["effect"])
-    for name in candidate_names():
+    for name in candidate_names("physics"):
         hits = by[name]
         print(f"  {name:20s} {sum(hits)}/{len(hits)}")
     nulls = [r for r in rows if r["effect"] == "null"]
@@ -144,6 +160,219 @@ def _bench(args) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1, default=float) + "\n")
     return 0
+
+
+# --------------------------------------------------------------------------- independent simulator
+
+#: words that make a cause name a sensor / estimation cause (the sensor candidates of issue #13
+#: item 2 are being written; any name carrying one of these counts as "named as a sensor fault")
+SENSOR_WORDS = ("sensor", "bias", "gain", "scale", "offset", "delay", "thermocouple", "estimate")
+#: sensor fault -> words the right sensor cause's name must all carry (one tuple must match)
+FAULT_WORDS = {
+    "torque_bias": [("torque", "bias")], "torque_gain": [("torque", "gain"), ("torque", "scale")],
+    "speed_scale": [("speed", "scale")], "tc_lag": [("thermocouple", "lag"), ("tc", "lag")],
+    "tc_offset": [("thermocouple", "offset"), ("tc", "offset")], "channel_delay": [("delay",)],
+}
+PHYSICAL = ("friction_fade", "cushion_softening", "touch_point_drift", "convection", "heat_partition",
+            "slip_speed_friction", "pressure_friction", "actuator_lag")
+
+
+def is_sensor_name(name: str | None) -> bool:
+    return bool(name) and name not in PHYSICAL and any(w in name for w in SENSOR_WORDS)
+
+
+def right_sensor(name: str | None, fault: str) -> bool:
+    return bool(name) and any(all(w in name for w in ws) for ws in FAULT_WORDS[fault])
+
+
+def add_independent_arguments(ap) -> None:
+    ap.add_argument("--cases", type=int, default=24, help="number of independent cases (the plan's first N)")
+    ap.add_argument("--seed", type=int, default=13, help="base seed of the independent cases")
+    ap.add_argument("-j", "--workers", type=int, default=1,
+                    help="parallel cases on a Dask LocalCluster (clutch_fleet.tasks.dask_client); 1 = sequential")
+    ap.add_argument("--keep", default=None, help="also keep the generated CSV logs in this directory")
+
+
+def case_plan(n: int, seed: int, quick: bool) -> list[dict]:
+    """The independent cases: nulls (100 Hz / 1 kHz, fine step, data as it comes), every effect family
+    and every sensor fault, sizes small / medium / large, noise x0.5 .. x2, interleaved so that the
+    first N cover a mix."""
+    from clutch_analysis.independent import FAULTS
+    # one family per mechanism first, so that a short plan covers every mechanism
+    families = ("fade_saturating", "cushion_onset", "touch_energy", "slip_exponential", "pressure_saturating",
+                "convection_speed", "partition_temp", "lag_second_order", "fade_knee_shift", "cushion_quadratic",
+                "lag_dead_time", "fade_linear", "convection_const")
+    if quick:
+        return [dict(kind="null", family=None, rate_hz=100.0, noise_scale=1.0, seed=seed),
+                dict(kind="effect", family="fade_saturating", size_class="large", rate_hz=100.0, noise_scale=1.0,
+                     seed=seed + 1),
+                dict(kind="fault", family="torque_bias", size_class="large", rate_hz=100.0, noise_scale=1.0,
+                     seed=seed + 2)]
+    noises = (0.5, 1.0, 2.0)
+    sizes = ("large", "medium", "small")
+    nulls = [dict(kind="null", rate_hz=100.0, noise_scale=1.0), dict(kind="null", rate_hz=1000.0, noise_scale=1.0),
+             dict(kind="null", rate_hz=100.0, noise_scale=0.5, step_s=0.0005, condition="fine step 0.5 ms"),
+             dict(kind="null", rate_hz=100.0, noise_scale=2.0),
+             dict(kind="null", rate_hz=50.0, noise_scale=1.0, jitter=True, condition="50 Hz, jitter"),
+             dict(kind="null", rate_hz=100.0, noise_scale=1.0, initial_temp_k=340.0,
+                  condition="initial temperature 340 K"),
+             dict(kind="null", rate_hz=100.0, noise_scale=1.0, start_mid=True, condition="starts mid-engagement"),
+             dict(kind="null", rate_hz=100.0, noise_scale=1.0, thermocouple=False, condition="no thermocouple")]
+    effects = [dict(kind="effect", family=f, size_class=sizes[k % 3], rate_hz=(100.0, 1000.0)[k % 2],
+                    noise_scale=noises[k % 3]) for k, f in enumerate(families)]
+    faults = [dict(kind="fault", family=f, size_class=sizes[(k + 1) % 3], rate_hz=(1000.0, 100.0)[k % 2],
+                   noise_scale=noises[(k + 1) % 3]) for k, f in enumerate(FAULTS)]
+    plan = []
+    # interleave: effect, effect, fault, null, ...
+    ie, ifa, inu = iter(effects), iter(faults), iter(nulls)
+    pattern = ["null", "effect", "effect", "fault", "effect", "null", "effect", "fault"]
+    srcs = {"null": inu, "effect": ie, "fault": ifa}
+    exhausted = set()
+    while len(exhausted) < 3:
+        for p in pattern:
+            nxt = next(srcs[p], None)
+            if nxt is None:
+                exhausted.add(p)
+            else:
+                plan.append(nxt)
+    for k, c in enumerate(plan):
+        c.setdefault("family", None)
+        c["seed"] = seed + k
+    return plan[:n]
+
+
+def run_case(spec: dict, keep_dir: str | None = None) -> dict:
+    """Generate one independent case, write and read it back as a user would, diagnose it."""
+    import tempfile
+    from clutch_analysis import independent as ind
+    from clutch_analysis.measured import read_csv, write_csv
+    cond = {k: spec[k] for k in ("step_s", "jitter", "initial_temp_k", "start_mid", "thermocouple") if k in spec}
+    case = ind.draw_case(spec["seed"], spec["kind"], spec.get("family"), size_class=spec.get("size_class"),
+                         rate_hz=spec["rate_hz"], noise_scale=spec["noise_scale"], **cond)
+    t0 = time.perf_counter()
+    try:
+        data, truth, _ = ind.generate(case)
+    except RuntimeError as exc:       # a manoeuvre that does not finish (reported, not scored)
+        return {"spec": spec, "error": str(exc), "truth": case.truth()}
+    t_gen = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(keep_dir or tmp) / f"independent_{spec['seed']}_{spec['kind']}_{spec.get('family') or 'null'}.csv"
+        if path.exists():
+            path.unlink()
+        write_csv(data, path, comment="independent launch simulator (clutch_analysis/independent.py)")
+        data = read_csv(path)
+    _, rs, _ = load_settings()
+    res, t_diag, t_rep = timed_diagnosis(data, rs)
+    j = res.as_json()
+    named = [c["name"] for c in j["causes"]]
+    return {"spec": spec, "truth": truth, "condition": spec.get("condition", ""), "verdict": j["verdict"],
+            "named": named, "first": named[0] if named else None, "causes": j["causes"], "extended": j["extended"],
+            "detection_limits": j.get("detection_limits"), "n_samples": data.n, "rate_hz": spec["rate_hz"],
+            "t_gen_s": t_gen, "t_diag_s": t_diag, "t_replay_s": t_rep,
+            "ratio": {c: round(v["ratio_to_budget"], 2) for c, v in j["nominal"].items() if isinstance(v, dict)}}
+
+
+def _interval_hit(row) -> bool | None:
+    """True value inside the reported 95 % interval (first cause's own fit, +-1.96 sigma), None when
+    the case has no mapped true value or the named cause does not carry that parameter."""
+    tp = row["truth"].get("true_params") or {}
+    if not tp:
+        return None
+    for c in row["causes"]:
+        for p, v in tp.items():
+            if p in c["params"]:
+                sd = c["uncertainty"].get(p, float("nan"))
+                return bool(abs(c["params"][p] - v) <= 1.96 * sd)
+    return False
+
+
+def _pct(k, n):
+    return f"{k}/{n} ({100.0 * k / n:.0f} %)" if n else "0/0"
+
+
+def bench_independent(args) -> int:
+    plan = case_plan(args.cases, args.seed, args.quick)
+    print(f"independent launch simulator: {len(plan)} cases, seed {args.seed}, "
+          f"{'Dask LocalCluster with %d workers' % args.workers if args.workers > 1 else 'sequential'}")
+    rows = []
+    if args.workers > 1:
+        from clutch_fleet.tasks import dask_client
+        from distributed import as_completed
+        with dask_client(workers=args.workers) as client:
+            futs = [client.submit(run_case, sp, args.keep, pure=False) for sp in plan]
+            for f in as_completed(futs):
+                rows.append(f.result())
+                _print_row(rows[-1])
+    else:
+        for sp in plan:
+            rows.append(run_case(sp, args.keep))
+            _print_row(rows[-1])
+    rows.sort(key=lambda r: r["spec"]["seed"])
+    for r in [r for r in rows if "error" in r]:
+        print(f"seed {r['spec']['seed']}: not generated ({r['error']})")
+    summarize([r for r in rows if "error" not in r])
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1, default=float) + "\n")
+    return 0
+
+
+def _print_row(r) -> None:
+    if "error" in r:
+        print(f"seed {r['spec']['seed']:4d} not generated: {r['error']}", flush=True)
+        return
+    t = r["truth"]
+    what = t["kind"] if t["kind"] == "null" else f"{t['family']} ({t['mechanism']}, {t.get('size_class') or '-'})"
+    print(f"seed {r['spec']['seed']:4d} {what:58s} {r['rate_hz']:5.0f} Hz x{r['spec']['noise_scale']:.1f} "
+          f"{r['condition']:26s} -> {r['verdict']:15s} first {r['first']!s:22s} diag {r['t_diag_s']:6.1f} s", flush=True)
+
+
+def summarize(rows) -> None:
+    print()
+    eff = [r for r in rows if r["truth"]["kind"] == "effect"]
+    flagged = [r for r in eff if r["verdict"] == "discrepancy"]
+    right = [r for r in eff if r["first"] == r["truth"]["mechanism"]]
+    has_limits = any(r.get("detection_limits") for r in rows)
+    print("right cause first (effects):")
+    print(f"  over all effects        {_pct(len(right), len(eff))}")
+    print(f"  over flagged effects    {_pct(sum(r in right for r in flagged), len(flagged))}  "
+          f"(verdict discrepancy; {'Diagnosis reports detection limits' if has_limits else 'Diagnosis reports no detection limit yet: no above-the-limit subset'})")
+    for sc in ("large", "medium", "small"):
+        sub = [r for r in eff if r["truth"].get("size_class") == sc]
+        if sub:
+            print(f"  size {sc:7s}            {_pct(sum(r in right for r in sub), len(sub))}, "
+                  f"flagged {sum(r['verdict'] == 'discrepancy' for r in sub)}")
+    by = defaultdict(list)
+    for r in eff:
+        by[r["truth"]["mechanism"]].append(r)
+    for mech, sub in sorted(by.items()):
+        firsts = ", ".join(f"{r['truth']['family']}: {r['first'] or r['verdict']}" for r in sub)
+        print(f"  {mech:20s} {sum(r in right for r in sub)}/{len(sub)}   [{firsts}]")
+    nulls = [r for r in rows if r["truth"]["kind"] == "null"]
+    fa = [r for r in nulls if r["verdict"] != "no_discrepancy"]
+    print(f"false alarms on null cases (verdict discrepancy): {_pct(len(fa), len(nulls))}")
+    for r in nulls:
+        print(f"  {r['rate_hz']:5.0f} Hz x{r['spec']['noise_scale']:.1f} {r['condition'] or 'plain':26s} -> "
+              f"{r['verdict']:15s} first {r['first']!s:20s} ratio to budget {r['ratio']}")
+    fl = [r for r in rows if r["truth"]["kind"] == "fault"]
+    named_s = [r for r in fl if is_sensor_name(r["first"])]
+    right_s = [r for r in fl if right_sensor(r["first"], r["truth"]["family"])]
+    print(f"sensor faults: flagged {_pct(sum(r['verdict'] == 'discrepancy' for r in fl), len(fl))}, "
+          f"named as a sensor fault {_pct(len(named_s), len(fl))}, the right sensor {_pct(len(right_s), len(fl))}, "
+          f"named as physics {_pct(sum(r['first'] in PHYSICAL for r in fl), len(fl))}")
+    for r in fl:
+        print(f"  {r['truth']['family']:14s} size {r['truth']['size']:.4g} -> {r['verdict']:15s} first {r['first']!s}")
+    hits = [h for h in (_interval_hit(r) for r in eff) if h is not None]
+    print(f"interval coverage (true value inside the first cause's +-1.96 sigma, cases with a mapped true value): "
+          f"{_pct(sum(hits), len(hits))}")
+    for rate in sorted({r["rate_hz"] for r in rows}):
+        sub = [r for r in rows if r["rate_hz"] == rate]
+        td = np.array([r["t_diag_s"] for r in sub])
+        ratio = np.array([r["t_diag_s"] / r["t_replay_s"] for r in sub])
+        print(f"seconds per data set at {rate:5.0f} Hz: diagnosis median {np.median(td):.1f} s, max {td.max():.1f} s "
+              f"(median {np.median(ratio):.0f} x one nominal replay of the same data, measured in the same run; "
+              f"n = {len(sub)}, {np.mean([r['n_samples'] for r in sub]):.0f} samples)")
+    tg = np.array([r["t_gen_s"] for r in rows])
+    print(f"generation (independent simulator, RK4) mean {tg.mean():.1f} s per data set")
 
 
 if __name__ == "__main__":

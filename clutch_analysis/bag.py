@@ -16,6 +16,17 @@ the control-period grid.  Per-engagement figures come from
 this module adds what only a graph run has: the observer's error, missed deadlines,
 commands that never arrived and the nodes' fault reports on ``diagnostics``.
 
+Topic names: a bag of ``clutch run`` holds fully qualified names (``/truth/driveline``, or
+``/car1/truth/driveline`` for a graph in a namespace; bags written before held the relative
+names beside ``/clock``).  The reader finds the graph's namespace from the
+``truth/driveline`` topic and maps every name back to the graph's own
+(:mod:`clutch_core.topics` spelling: relative, ``/clock`` absolute), so either kind reads the
+same.  Times: every table is keyed by the header stamp; the series' ``t_s`` (and the faults'
+times) count from the run's ``t0`` (``graph/parameters`` ``stamp_epoch_ns``: 0 in lockstep,
+the plant's ROS time at step 0 in real time), so both modes give the same figures (the bag's log time is the
+recorder's receive time, :mod:`clutch_ros.recorder`, which in lockstep follows the last
+``/clock`` and is no sample time).
+
 A bag that cannot be read (missing, truncated, corrupt, not a graph run) raises
 :class:`clutch_core.errors.BagError` with one line.
 """
@@ -23,6 +34,7 @@ A bag that cannot be read (missing, truncated, corrupt, not a graph run) raises
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,7 +45,8 @@ from clutch_core import topics as T
 from clutch_analysis.metrics import engagement_metrics
 from clutch_core.units import KELVIN_OFFSET
 
-__all__ = ["BagData", "read_bag", "bag_series", "analyze_bag", "raw_messages"]
+__all__ = ["BagData", "read_bag", "bag_series", "analyze_bag", "stamp_epoch_ns", "raw_messages", "graph_names", "cdr_stamp_ns",
+           "STAMPED_TYPES"]
 
 _MEAS_ROWS = ("engine", "clutch_disc", "actuator", "gearbox")
 
@@ -67,12 +80,52 @@ def _one_line(exc) -> str:
     return (text[0] if text else type(exc).__name__)[:200]
 
 
-def raw_messages(path):
-    """Every (topic, msgtype, log_time_ns, raw CDR bytes) of the bag, in log-time order."""
+#: message types whose first field is a builtin_interfaces/Time (header.stamp or clock)
+STAMPED_TYPES = frozenset({
+    "rosgraph_msgs/msg/Clock", "sensor_msgs/msg/JointState", "sensor_msgs/msg/Temperature",
+    "diagnostic_msgs/msg/DiagnosticArray",
+})
+
+
+def cdr_stamp_ns(data: bytes) -> int:
+    """The builtin_interfaces/Time at the start of a CDR payload (after the 4-byte
+    encapsulation header) [ns]: ``header.stamp`` (``clock`` of a Clock) of a
+    :data:`STAMPED_TYPES` message."""
+    endian = "<" if data[1] == 1 else ">"
+    sec, nsec = struct.unpack_from(endian + "iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def graph_names(bag_topics) -> dict[str, str]:
+    """Bag topic name -> the graph's name (:mod:`clutch_core.topics`): the namespace of the
+    ``truth/driveline`` topic taken off (``/car1/commands`` -> ``commands``), the graph's
+    absolute names (``/clock``) kept; names outside the namespace are kept as they are."""
+    bag_topics = list(bag_topics)
+    absolute = {t for t in T.TOPIC_TYPES if t.startswith("/")}
+    prefix = None
+    for name in bag_topics:
+        if name == T.TRUTH_DRIVELINE or name.endswith("/" + T.TRUTH_DRIVELINE):
+            prefix = name[: len(name) - len(T.TRUTH_DRIVELINE)]
+            break
+    out = {}
+    for name in bag_topics:
+        if name in absolute or prefix is None or not name.startswith(prefix) or not prefix:
+            out[name] = name
+        else:
+            out[name] = name[len(prefix):]
+    return out
+
+
+def raw_messages(path, bag_names: bool = False):
+    """Every (topic, msgtype, log_time_ns, raw CDR bytes) of the bag, in log-time order (a
+    tie in the order written).  ``topic``: the graph's name (:func:`graph_names`), or the
+    bag's own with ``bag_names``.  The log time is the recorder's receive time; the sample
+    time is the payload's header stamp (:func:`cdr_stamp_ns`)."""
     reader = _open_reader(Path(path))
     try:
+        names = graph_names(c.topic for c in reader.connections)
         for conn, t, raw in reader.messages():
-            yield conn.topic, conn.msgtype, t, bytes(raw)
+            yield (conn.topic if bag_names else names[conn.topic]), conn.msgtype, t, bytes(raw)
     except Exception as exc:  # noqa: BLE001
         raise BagError(f"{path}: bag is truncated or corrupt ({_one_line(exc)})") from None
     finally:
@@ -99,24 +152,26 @@ def read_bag(path) -> BagData:
     counts: dict[str, int] = {}
     try:
         conns = [c for c in reader.connections]
+        names = graph_names(c.topic for c in conns)
         for conn, _t, raw in reader.messages(connections=conns):
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            topic = names[conn.topic]
+            counts[topic] = counts.get(topic, 0) + 1
             try:
                 msg = store.deserialize_cdr(raw, conn.msgtype)
             except Exception:  # noqa: BLE001 - one undecodable message (a foreign writer's): skipped, counted
-                key = f"{conn.topic} (undecodable)"
+                key = f"{topic} (undecodable)"
                 counts[key] = counts.get(key, 0) + 1
                 continue
-            if conn.topic == T.PARAMETERS:
+            if topic == T.PARAMETERS:
                 params = yaml.safe_load(msg.data)
-            elif conn.topic in (T.DIAGNOSTICS, T.TIMING):
+            elif topic in (T.DIAGNOSTICS, T.TIMING):
                 for st in msg.status:
                     rec = (_stamp(msg), st.name, int(st.level), st.message, {kv.key: kv.value for kv in st.values})
-                    (diags if conn.topic == T.DIAGNOSTICS else timing).append(rec)
-            elif conn.topic == T.CLOCK:
+                    (diags if topic == T.DIAGNOSTICS else timing).append(rec)
+            elif topic == T.CLOCK:
                 continue
             else:
-                tables.setdefault(conn.topic, {})[_stamp(msg)] = msg   # a repeated stamp: last wins
+                tables.setdefault(topic, {})[_stamp(msg)] = msg   # a repeated stamp: last wins
     except BagError:
         raise
     except Exception as exc:  # noqa: BLE001
@@ -126,17 +181,27 @@ def read_bag(path) -> BagData:
     if params is None or T.TRUTH_DRIVELINE not in tables:
         raise BagError(f"{path}: not a clutch graph run (no {T.PARAMETERS} or {T.TRUTH_DRIVELINE} messages)")
     dt_ns = int(params["control_period_ns"])
-    series = bag_series(tables, dt_ns, int(params.get("graph", {}).get("radial_every_steps", 1)))
+    t0 = stamp_epoch_ns(params)
+    series = bag_series(tables, dt_ns, int(params.get("graph", {}).get("radial_every_steps", 1)), t0)
     return BagData(path=path, control_period_ns=dt_ns, parameters=params, series=series, counts=counts,
-                   diagnostics=sorted(diags, key=lambda r: r[0]), timing=timing)
+                   diagnostics=sorted(diags, key=lambda r: r[0]), timing=sorted(timing, key=lambda r: r[0]))
+
+
+def stamp_epoch_ns(params: dict) -> int:
+    """``t0`` of a run's stamps (``graph/parameters`` ``stamp_epoch_ns``): 0 in lockstep (sim
+    time ``k*dt``), the plant's ROS time at step 0 in real time; 0 for bags without it."""
+    return int(params.get("stamp_epoch_ns") or 0)
 
 
 def _rows(msg):
     return {n: i for i, n in enumerate(msg.name)}
 
 
-def bag_series(tables: dict, dt_ns: int, radial_every: int = 1) -> dict:
+def bag_series(tables: dict, dt_ns: int, radial_every: int = 1, t0_ns: int = 0) -> dict:
     """Tables (topic -> {stamp_ns: message}) -> the simulator's series layout.
+
+    ``t_s`` is the time since the run's ``t0_ns`` (:func:`stamp_epoch_ns`), so a real-time
+    bag (ROS-time stamps ~1.8e9 s) gives the same series as a lockstep one (sim time).
 
     ``radial_every``: the inner/outer radius temperatures come every N steps
     (``graph.radial_every_steps``); they are interpolated, but not across a gap of more
@@ -146,7 +211,7 @@ def bag_series(tables: dict, dt_ns: int, radial_every: int = 1) -> dict:
     drive = tables[T.TRUTH_DRIVELINE]
     stamps = np.array(sorted(drive), dtype=np.int64)
     n = stamps.size
-    s: dict[str, np.ndarray] = {"t_s": stamps * 1e-9}
+    s: dict[str, np.ndarray] = {"t_s": (stamps - np.int64(t0_ns)) * 1e-9}
     nan = np.full(n, np.nan)
 
     def col(topic, row, fld, shift_ns=0):
@@ -277,7 +342,8 @@ def analyze_bag(path) -> dict:
             "commands_missing": int(np.sum(~sv["command_received"][m])),
         }
         rows.append({k: _clean(v) for k, v in row.items()})
-    faults = [{"t_s": st * 1e-9, "node": node, "level": ["ok", "warn", "error", "stale"][min(lv, 3)],
+    t0 = stamp_epoch_ns(data.parameters)         # fault times since the run's t0, as t_s
+    faults = [{"t_s": (st - t0) * 1e-9, "node": node, "level": ["ok", "warn", "error", "stale"][min(lv, 3)],
                "message": msg, **{k: v for k, v in vals.items() if k in ("stale_periods", "step")}}
               for st, node, lv, msg, vals in data.diagnostics if lv != 0]
     first_faults = []

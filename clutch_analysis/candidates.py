@@ -49,7 +49,8 @@ from clutch_plant.params import facing_radii
 
 __all__ = [
     "Bound", "CandidateBounds", "ParamSpec", "Candidate", "CANDIDATES", "candidate_names",
-    "PARAM_PATHS", "clutch_arrays",
+    "PARAM_PATHS", "clutch_arrays", "bound_for", "spline_members", "SPLINE_FAMILIES", "CURVE_FAMILIES",
+    "CURVE_QUANTITY", "correction_curve", "CurveSettings", "curve_shorts",
 ]
 
 
@@ -81,9 +82,54 @@ class CandidateBounds:
     v_star_m_s: Bound
     beta: Bound
     tob_lag_s: Bound
+    fade_increment: Bound
+    load_increment: Bound
+    touch_increment: Bound
+    te_bias_nm: Bound
+    te_gain: Bound
+    te_delay_s: Bound
+    we_scale: Bound
+    wc_scale: Bound
+    tc_offset_k: Bound
+    tc_lag_s: Bound
+
+
+@dataclass(frozen=True)
+class CurveSettings:
+    """Correction-curve families (config/diagnose.yaml ``curves``): knots from ``*_lo_c`` to the
+    hottest replayed temperature of the data, ``segments`` members per family."""
+
+    segments: tuple[int, ...] = param("-", "numbers of spline segments tried per curve family (the held-out "
+                                      "error picks one)", 1, 3)
+    fade_lo_c: float = param("degC", "first knot of the friction correction curve (facing temperature)", -50.0,
+                             600.0)
+    load_lo_c: float = param("degC", "first knot of the clamp-load correction curve (cushion temperature)", -50.0,
+                             600.0)
+    touch_lo_c: float = param("degC", "first knot of the kiss-point correction curve (cushion temperature)", -50.0,
+                              600.0)
+    min_span_k: float = param("K", "a curve family needs the data to span this much above its first knot", 0.0,
+                              lo_open=True)
+
+
+#: curve family -> (plant hook: knots field, values field; the temperature it runs over; sign of the
+#: increments: -1 monotone decreasing, 0 free sign; bound key)
+CURVE_FAMILIES = {
+    "fade": ("f_corr_temp_k", "f_corr_value", "facing", -1.0, "fade_increment"),
+    "load": ("load_corr_temp_k", "load_corr_value", "cushion", -1.0, "load_increment"),
+    "touch": ("touch_corr_temp_k", "touch_corr_m", "cushion", 0.0, "touch_increment"),
+}
+#: most segments of a curve member (columns fade_s<n>_<j> exist for n = 1..3)
+MAX_SEGMENTS = 3
+
+
+def curve_shorts(family: str, n_seg: int) -> list[str]:
+    return [f"{family}_s{n_seg}_{j}" for j in range(1, n_seg + 1)]
 
 
 #: short name -> (model, dotted path in the parameter dataclasses, unit)
+#: models: 'plant' / 'thermal' (a field of config/plant.yaml / thermal.yaml), 'curve' (an increment
+#: of a correction curve of config/plant.yaml, see CURVE_FAMILIES), 'sensor' (a correction of a
+#: measured channel, no parameter file)
 PARAM_PATHS = {
     "fade_per_k": ("plant", "friction.fade_per_k", "1/K"),
     "softening_per_k": ("plant", "cushion.softening_per_k", "1/K"),
@@ -95,7 +141,28 @@ PARAM_PATHS = {
     "v_star_m_s": ("plant", "friction.v_star_m_s", "m/s"),
     "beta": ("plant", "friction.beta", "-"),
     "tob_lag_s": ("plant", "actuator.tob_lag_s", "s"),
+    **{c: ("curve", {"fade": "friction.f_corr_value", "load": "cushion.load_corr_value",
+                     "touch": "clutch.touch_corr_m"}[fam], {"fade": "-", "load": "-", "touch": "m"}[fam])
+       for fam in CURVE_FAMILIES for n in range(1, MAX_SEGMENTS + 1) for c in curve_shorts(fam, n)},
+    # sensor / estimation corrections, applied to the measured channels (nominal 0 = exact sensor):
+    # engine torque used = (1 + te_gain) * measured(t + te_delay_s) + te_bias_nm
+    "te_bias_nm": ("sensor", "engine_torque.bias_nm", "N m"),
+    "te_gain": ("sensor", "engine_torque.gain", "-"),
+    "te_delay_s": ("sensor", "engine_torque.delay_s", "s"),
+    # speed sensors: measured = (1 + scale) * true
+    "we_scale": ("sensor", "engine_speed.scale", "-"),
+    "wc_scale": ("sensor", "clutch_speed.scale", "-"),
+    # thermocouple: measured = first-order lag (tc_lag_s) of the true temperature + tc_offset_k
+    "tc_offset_k": ("sensor", "thermocouple.offset_k", "K"),
+    "tc_lag_s": ("sensor", "thermocouple.lag_s", "s"),
 }
+
+
+def bound_for(bounds: CandidateBounds, short: str) -> Bound:
+    """Fit bound of a candidate parameter (curve increments share their family's bound)."""
+    if PARAM_PATHS[short][0] == "curve":
+        return getattr(bounds, CURVE_FAMILIES[short.split("_s")[0]][4])
+    return getattr(bounds, short)
 
 
 @dataclass(frozen=True)
@@ -112,6 +179,9 @@ class Candidate:
     title: str
     params: tuple[str, ...]       # keys of PARAM_PATHS
     uses_temperature: bool        # needs the thermal model in the loop to act
+    kind: str = "physics"         # 'physics' (the model is wrong) | 'sensor' (a measured channel is)
+    shape: str = "linear"         # member of the family: 'linear' (the plant hook's own law) | 'spline<n>'
+    needs: str = ""               # a data channel the candidate acts on ('thermocouple': a tc_* channel)
 
     def specs(self) -> list[ParamSpec]:
         return [ParamSpec(p, *PARAM_PATHS[p]) for p in self.params]
@@ -129,11 +199,39 @@ CANDIDATES: tuple[Candidate, ...] = (
               False),
     Candidate("pressure_friction", "pressure term of eq. (1) (beta)", ("beta",), False),
     Candidate("actuator_lag", "extra throwout-bearing (actuator) lag", ("tob_lag_s",), False),
+    # sensor and estimation faults: the model is right, a measured channel is off
+    Candidate("torque_estimate", "engine-torque estimate (ECU) bias and gain", ("te_bias_nm", "te_gain"), False,
+              kind="sensor"),
+    Candidate("torque_delay", "delay of the engine-torque channel against the other channels", ("te_delay_s",),
+              False, kind="sensor"),
+    Candidate("engine_speed_scale", "engine-speed sensor scale error", ("we_scale",), False, kind="sensor"),
+    Candidate("clutch_speed_scale", "clutch-speed sensor scale error", ("wc_scale",), False, kind="sensor"),
+    Candidate("thermocouple", "thermocouple offset and lag", ("tc_offset_k", "tc_lag_s"), True, kind="sensor",
+              needs="thermocouple"),
 )
 
+#: physical candidates whose law over temperature is also fitted as a monotone spline (family ->
+#: the curve family of CURVE_FAMILIES and the parameters kept beside the curve)
+SPLINE_FAMILIES = {"friction_fade": ("fade", ()), "cushion_softening": ("load", ()),
+                   "touch_point_drift": ("touch", ("touch_offset_m",))}
 
-def candidate_names() -> list[str]:
-    return [c.name for c in CANDIDATES]
+
+def spline_members(segments) -> tuple[Candidate, ...]:
+    """The spline members of the families of :data:`SPLINE_FAMILIES` (same name as the family,
+    ``shape = 'spline<n>'``)."""
+    base = {c.name: c for c in CANDIDATES}
+    out = []
+    for name, (fam, keep) in SPLINE_FAMILIES.items():
+        c = base[name]
+        for n in segments:
+            out.append(Candidate(name, c.title + f" (monotone spline, {n} segments)" if CURVE_FAMILIES[fam][3]
+                                 else c.title + f" (spline, {n} segments)", tuple(keep) + tuple(curve_shorts(fam, n)),
+                                 True, kind="physics", shape=f"spline{n}"))
+    return tuple(out)
+
+
+def candidate_names(kind: str | None = None) -> list[str]:
+    return [c.name for c in CANDIDATES if kind is None or c.kind == kind]
 
 
 def get_path(obj, dotted: str):
@@ -243,15 +341,19 @@ class ParametricThermal:
             self._modal[key] = m
         return m
 
-    def batch(self, h: np.ndarray, partition_scale: np.ndarray) -> "ThermalBatch":
-        return ThermalBatch(self, np.asarray(h, float), np.asarray(partition_scale, float))
+    def batch(self, h: np.ndarray, partition_scale: np.ndarray, initial_temp_k=None) -> "ThermalBatch":
+        """Modal states of a batch; ``initial_temp_k`` (scalar or (B,)): uniform start temperature
+        (default the thermal parameters' ``initial_temp_k``)."""
+        return ThermalBatch(self, np.asarray(h, float), np.asarray(partition_scale, float), initial_temp_k)
 
 
 class ThermalBatch:
     """Modal states of a batch of (h, partition) rows: ``eta`` (B, r)."""
 
-    def __init__(self, pt: ParametricThermal, h: np.ndarray, scale: np.ndarray):
+    def __init__(self, pt: ParametricThermal, h: np.ndarray, scale: np.ndarray, initial_temp_k=None):
         B = h.size
+        theta0 = (np.full(B, pt.theta0) if initial_temp_k is None
+                  else np.broadcast_to(np.asarray(initial_temp_k, float) - pt.t_amb, (B,)))
         r = pt.order
         self.pt = pt
         lam = np.empty((B, r))
@@ -266,7 +368,7 @@ class ThermalBatch:
             for i in idx:
                 bmix[i] = Phi.T @ (g[i] * pt.bf_r + (1.0 - g[i]) * pt.bp_r)
             Cm[idx] = (pt.C_r @ Phi)[None]
-            eta0[idx] = (Phi.T @ pt.z1)[None] * pt.theta0
+            eta0[idx] = (Phi.T @ pt.z1)[None] * theta0[idx, None]
         dt = pt.dt_s
         d = 1.0 + 0.5 * dt * lam
         self.a_cn = (1.0 - 0.5 * dt * lam) / d
@@ -349,6 +451,11 @@ class ReplaySettings:
                               lo_open=True)
     h_hi_w_m2k: float = param("W/(m^2 K)", "highest convection coefficient the thermal basis must cover", 0.0,
                               lo_open=True)
+    pre_heat_s: float = param("s", "a log that starts mid-engagement: its facing was heated over this long "
+                              "before the start (a nuisance flux is fitted)", 0.0, 30.0, lo_open=True)
+    step_error_order: float = param("-", "order p of the replay's time integration assumed by the step-halving "
+                                    "error estimate (Richardson: error of the coarse replay = difference / (1 - "
+                                    "2^-p))", 0.5, 4.0)
 
 
 _THERMAL_CACHE: dict = {}
@@ -369,9 +476,11 @@ def _parametric_thermal(thermal, radii, dt_s, probes, h_range, shifts, rel_tol):
 class BatchReplay:
     """Replay of measured data for a batch of parameter sets (rows of ``Theta``).
 
-    Vectorised twin of :meth:`clutch_plant.plant.Plant.step_replay` (same implicit
-    midpoint sub-steps, lock-up and break-away logic, a fixed gear per sample, no
-    synchronizer) coupled to :class:`ParametricThermal` exactly as the simulator couples
+    Vectorised twin of :meth:`clutch_plant.plant.Plant.step_replay` (the same implicit
+    midpoint sub-step kernels, lock-up and break-away logic, a fixed gear per sample, no
+    synchronizer; the inputs at the sub-step centre, where the plant takes the end-of-step
+    value, so that the replay converges at second order to the continuous trace, and its
+    remaining time-step error is estimated by step halving, :meth:`step_error`) coupled to :class:`ParametricThermal` exactly as the simulator couples
     the plant and a thermal model: per control period the plant runs its sub-steps with
     the temperatures of the previous thermal step, then the thermal model takes the
     period-mean flux ``Q / n / A``.
@@ -381,8 +490,9 @@ class BatchReplay:
     :meth:`_start_fit`) and the quasi-static drive-shaft twist shortly before the clutch
     slips under load and ends ``window_post_s`` after lock-up.  Outside the windows the clutch is open or locked:
     no friction heat, and the driveline does not depend on any clutch parameter; the
-    thermal model runs through (it cools exactly).  Inputs at the sub-steps are linear
-    interpolations of the samples (measured bearing position and engine torque).
+    thermal model runs through (it cools exactly).  Inputs at the sub-steps: see
+    :meth:`_inputs_at_substeps` (linear between the samples at the replay rate, sub-step means of
+    a faster log, a monotone cubic through a slower one).
 
     The engine speed is an open-loop integral of the small difference of two large
     torques, and on a hot facing (mu falling with temperature) the replay is unstable:
@@ -473,6 +583,54 @@ class BatchReplay:
         self._veh_cache: dict = {}
         self.names = list(PARAM_PATHS)
         self.theta0 = np.array([self.nominal(p) for p in self.names])
+        self.initial_temp_k = float(thermal.initial_temp_k)
+        self._sub_cache: dict = {}
+        self.pre_heat_w_m2 = 0.0
+        self.log_period_s = float(np.median(np.diff(t))) if t.size > 1 else self.dt
+        # grid samples that fall on a logged sample (all of them unless the log is slower than
+        # the replay): only these are compared (an interpolated measurement is not a measurement)
+        near = np.abs(tg - t[np.clip(np.searchsorted(t, tg), 0, t.size - 1)])
+        near = np.minimum(near, np.abs(tg - t[np.clip(np.searchsorted(t, tg) - 1, 0, t.size - 1)]))
+        self.on_sample = near <= 0.01 * self.dt
+        self.curve_knots: dict[str, np.ndarray] = {}      # family -> union knots [K]
+        self._curve_maps: dict[str, tuple[list[int], np.ndarray]] = {}
+        self.curve_member_knots: dict[str, np.ndarray] = {}  # curve_shorts(fam, n)[0] prefix -> knots [K]
+
+    # ------------------------------------------------------------------ correction curves
+    def set_curve_range(self, family: str, lo_k: float, hi_k: float, segments) -> None:
+        """Knots of the curve members of ``family``: ``n`` equal segments from ``lo_k`` to ``hi_k``
+        for every ``n`` of ``segments``; the plant hook gets the union of the members' knots (a
+        piecewise-linear curve on a member's knots is exactly a piecewise-linear curve on the union)."""
+        knots = {n: np.linspace(lo_k, hi_k, n + 1) for n in segments}
+        union = np.unique(np.concatenate(list(knots.values())).round(9))
+        sign = CURVE_FAMILIES[family][3]
+        cols, rows = [], []
+        for n, kn in knots.items():
+            self.curve_member_knots[f"{family}_s{n}"] = kn
+            # member values at its knots: [0, s c1, s (c1 + c2), ...] (s = sign, or +1 if free)
+            L = np.zeros((n, n + 1))
+            for j in range(n):
+                L[j, j + 1:] = sign if sign != 0.0 else 1.0
+            # interpolation of the member's knot values onto the union knots
+            W = np.array([np.interp(union, kn, e) for e in np.eye(n + 1)])     # (n + 1, K)
+            M = L @ W
+            for j, short in enumerate(curve_shorts(family, n)):
+                cols.append(self.names.index(short))
+                rows.append(M[j])
+        self.curve_knots[family] = union
+        self._curve_maps[family] = (cols, np.array(rows))
+
+    def curve_values(self, family: str, Theta: np.ndarray) -> np.ndarray:
+        """(B, K) correction values at the union knots of ``family`` for the rows of ``Theta``."""
+        cols, M = self._curve_maps[family]
+        return np.atleast_2d(Theta)[:, cols] @ M
+
+    def member_curve(self, short_prefix: str, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Knots and values of one member (``'fade_s3'``) at its increments ``x``."""
+        fam = short_prefix.split("_s")[0]
+        kn = self.curve_member_knots[short_prefix]
+        sign = CURVE_FAMILIES[fam][3] or 1.0
+        return kn, np.concatenate([[0.0], sign * np.cumsum(x)])
 
     def _vehicle(self, mass_kg: float):
         """The plant's vehicle parameters at the measured test mass (cached)."""
@@ -486,6 +644,8 @@ class BatchReplay:
 
     def nominal(self, short: str) -> float:
         model, path, _ = PARAM_PATHS[short]
+        if model in ("curve", "sensor"):
+            return 0.0          # no further correction / an exact sensor
         return float(get_path(self.plant if model == "plant" else self.thermal, path))
 
     # ------------------------------------------------------------------ windows
@@ -540,21 +700,43 @@ class BatchReplay:
         c = np.polyfit(tt, x[lo:hi], 2)
         return float(c[2]), float(c[1])
 
+    @property
+    def starts_mid_engagement(self) -> bool:
+        """The log starts with the clutch slipping under load (bearing beyond the window
+        position): the temperature field at the start is not uniform and not known."""
+        return bool(self.n and abs(self.we_meas[0] - self.wc_meas[0]) > self.s.slip_rad_s
+                    and self.y_meas[0] >= self.s.window_min_pos_m)
+
     def _compared(self, a: int) -> bool:
         a0 = max(a - 1, 0)
+        if a == 0 and self.starts_mid_engagement:
+            # the log starts mid-engagement: the replay starts from the measured speeds, bearing
+            # position and lock state, but the facing is hotter than any uniform start field (a
+            # null log cut 1.3 s into a heavy launch: facing 421 K, plate thermocouple 389 K), so
+            # this window's speeds are simulated for their heat only, not compared
+            return False
         return not abs(self.we_meas[a0] - self.wc_meas[a0]) < self.s.slip_rad_s
 
     def compared_mask(self) -> np.ndarray:
-        """Grid samples whose mechanical channels are compared (bool, (n,))."""
+        """Grid samples whose mechanical channels are compared (bool, (n,)): inside a window that
+        starts slipping or open, on a logged sample."""
         m = np.zeros(self.n, dtype=bool)
         for a, b in self.windows:
             if self._compared(a):
                 m[a:b] = True
-        return m
+        return m & self.on_sample
 
     # ------------------------------------------------------------------ run
-    def run(self, Theta: np.ndarray, want_virtual: bool = False) -> dict[str, np.ndarray]:
+    def run(self, Theta: np.ndarray, want_virtual: bool = False, nsub: int | None = None,
+            initial_temp_k=None, pre_heat_w_m2=None) -> dict[str, np.ndarray]:
         """Simulated channels for every row of ``Theta`` (B, P) (columns ``self.names``).
+
+        ``nsub``: sub-steps per replay period (default the plant's ``sim.substeps_per_period``);
+        :meth:`step_error` replays at twice as many to estimate the time-step error.
+        ``initial_temp_k`` (scalar or (B,)): uniform clutch temperature at the log start (default
+        ``self.initial_temp_k``: the thermal parameters' value, or the fitted one of a warm log);
+        ``pre_heat_w_m2`` (scalar or (B,)): flux per contact pair over ``replay.pre_heat_s`` before the
+        log start (default ``self.pre_heat_w_m2``, 0 unless fitted for a log that starts mid-engagement).
 
         Returns arrays (B, n_grid) for ``omega_engine_rad_s``, ``omega_clutch_rad_s``,
         ``clutch_torque_nm``, ``vehicle_speed_m_s`` (NaN outside the windows), the
@@ -564,10 +746,27 @@ class BatchReplay:
         Theta = np.atleast_2d(np.asarray(Theta, float))
         B = Theta.shape[0]
         col = {name: Theta[:, i] for i, name in enumerate(self.names)}
-        cl = clutch_arrays(self.plant, col)
-        tb = self.pt.batch(col["convection_w_m2k"], col["partition_scale"])
+        curves = {}
+        for fam, (kf, vf, _, _, _) in CURVE_FAMILIES.items():
+            if fam in self.curve_knots:
+                v = self.curve_values(fam, Theta)
+                if np.any(v != 0.0):
+                    curves[kf] = self.curve_knots[fam]
+                    curves[vf] = v
+        cl = clutch_arrays(self.plant, col, curves)
+        t0 = self.initial_temp_k if initial_temp_k is None else initial_temp_k
+        tb = self.pt.batch(col["convection_w_m2k"], col["partition_scale"], t0)
+        pre = self.pre_heat_w_m2 if pre_heat_w_m2 is None else pre_heat_w_m2
+        if np.any(np.asarray(pre) > 0.0):
+            # a log that starts mid-engagement: the facing was heated before the log began,
+            # modelled as a constant flux over the pre_heat_s before the start (a nuisance)
+            q = np.broadcast_to(np.asarray(pre, float), (B,)).copy()
+            for _ in range(int(round(self.s.pre_heat_s / self.dt))):
+                tb.step(q)
         tau = col["tob_lag_s"]
-        a_lag = np.where(tau > 0.0, 1.0 - np.exp(-self.h / np.maximum(tau, 1e-12)), 1.0)
+        nsub = int(nsub or self.nsub)
+        a_lag = np.where(tau > 0.0, 1.0 - np.exp(-(self.dt / nsub) / np.maximum(tau, 1e-12)), 1.0)
+        self._sensor = self._sensor_inputs(col, B)
         n = self.n
         nan = np.full((B, n), np.nan)
         out = {k: nan.copy() for k in ("omega_engine_rad_s", "omega_clutch_rad_s", "clutch_torque_nm",
@@ -580,7 +779,7 @@ class BatchReplay:
                 seg = tb.coast(a - t_next, want)
                 if want:
                     therm[:, :, t_next:a] = seg
-            self._window(a, b, B, cl, tb, a_lag, out, therm)
+            self._window(a, b, B, cl, tb, a_lag, out, therm, nsub)
             if not self._compared(a):
                 # a window that starts locked (clutch opening under load) starts from an estimated
                 # shaft twist: its heat is kept, its speeds are not compared
@@ -597,29 +796,125 @@ class BatchReplay:
         for i, name in enumerate(self.tc_names):
             out[name] = therm[:, 2 + i]
         out["tc_virtual_k"] = therm[:, -1]
+        self._sensor_outputs(col, out)
         return out
 
-    def _window(self, a, b, B, cl, tb, a_lag, out, therm):
+    def _inputs_at_substeps(self, nsub: int) -> tuple[np.ndarray, np.ndarray]:
+        """Bearing position and engine torque of each sub-step, (n, nsub) each (cached).
+
+        Period ``j`` runs from grid sample ``j - 1`` to ``j``; its sub-step ``s`` is centred at
+        ``f = (s + 1/2) / nsub`` of it.  On the grid samples (logs at the replay rate or slower)
+        the inputs are linear over a period: the value at the centre.  A decimated log keeps its
+        inputs at the rate it came (``data.inputs_hr``): the sub-step takes their mean over the
+        sub-step.  A 1 kHz driver moves the inputs inside a 10 ms period, and the chord between
+        two 100 Hz samples missed it by 0.43 rad/s RMS disc speed on noise-free null data."""
+        m = self._sub_cache.get(nsub)
+        if m is None:
+            tg = self.t_grid
+            jp = np.maximum(np.arange(self.n) - 1, 0)
+            f = (np.arange(nsub) + 0.5) / nsub
+            times = tg[jp][:, None] + (tg - tg[jp])[:, None] * f[None, :]
+            hr = getattr(self.data, "inputs_hr", None)
+            if hr:
+                # the mean of the piecewise-linear log over each sub-step (the midpoint rule's
+                # input; for a linear input the centre value): difference of its running integral
+                t_in = hr["t_s"]
+                edges = tg[jp][:, None] + (tg - tg[jp])[:, None] * (np.arange(nsub + 1) / nsub)[None, :]
+                width = np.maximum(np.diff(edges, axis=1), 1e-15)
+                m = []
+                for name in ("actuator_pos_m", "engine_torque_nm"):
+                    x = hr[name]
+                    F = np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(t_in))])
+                    Fe = np.interp(edges, t_in, F)
+                    mean = np.diff(Fe, axis=1) / width
+                    m.append(np.where(np.diff(edges, axis=1) > 0.0, mean, np.interp(times, t_in, x)))
+                m = tuple(m)
+            elif self.log_period_s > 1.01 * self.dt:
+                # a log slower than the replay (50 Hz): the inputs move inside a sample interval;
+                # the chord between two 20 ms samples missed them by 0.69 rad/s RMS disc speed on
+                # null data, a monotone cubic (PCHIP, no overshoot at the kinks of a ramp) does not
+                from scipy.interpolate import PchipInterpolator
+                t_d = self.data.t_s
+                m = tuple(PchipInterpolator(t_d, self.data.channels[name], extrapolate=False)(times)
+                          for name in ("actuator_pos_m", "engine_torque_nm"))
+                m = tuple(np.where(np.isfinite(x), x, np.interp(times, tg, g))
+                          for x, g in zip(m, (self.y_meas, self.te_meas)))
+            else:
+                m = (np.interp(times, tg, self.y_meas), np.interp(times, tg, self.te_meas))
+            self._sub_cache[nsub] = m
+        return m
+
+    def step_error(self, theta: np.ndarray, sim_h: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+        """Estimated time-step error of the replay of parameter row ``theta`` (P,), per channel (n,).
+
+        Step halving: the replay at ``nsub`` and at ``2 nsub`` sub-steps per period; for a
+        scheme of order p the error of the coarse replay is ``(y_h - y_h/2) / (1 - 2^-p)``
+        (Richardson), with ``p = replay.step_error_order`` (config/diagnose.yaml; 1 is the
+        conservative choice, the measured order of the centred-input replay is ~1.6).
+        ``sim_h``: the replay at ``nsub`` if already run (rows: ``theta`` first).
+        """
+        theta = np.asarray(theta, float)[None]
+        fine = self.run(theta, nsub=2 * self.nsub)
+        coarse = sim_h if sim_h is not None else self.run(theta)
+        k = 1.0 / (1.0 - 2.0 ** (-self.s.step_error_order))
+        return {c: k * (coarse[c][0] - fine[c][0]) for c in fine if c in coarse}
+
+    # ------------------------------------------------------------------ sensor corrections
+    def _sensor_inputs(self, col, B) -> dict:
+        """Measured inputs as the replay uses them under the sensor candidates of the batch rows:
+        engine torque ``(1 + gain) te_meas(t + delay) + bias`` ((B, n) when any row corrects it),
+        speed-sensor scales ``1 / (1 + scale)`` (B,) that turn a measured speed into the true one."""
+        g, b_, d = col["te_gain"], col["te_bias_nm"], col["te_delay_s"]
+        te = self.te_meas
+        if np.any(g != 0.0) or np.any(b_ != 0.0) or np.any(d != 0.0):
+            te = np.empty((B, self.n))
+            for u in np.unique(d):
+                rows = d == u
+                te[rows] = np.interp(self.t_grid + u, self.t_grid, self.te_meas)[None]
+            te = (1.0 + g)[:, None] * te + b_[:, None]
+        return {"te": te, "ke": 1.0 / (1.0 + col["we_scale"]), "kc": 1.0 / (1.0 + col["wc_scale"])}
+
+    def _sensor_outputs(self, col, out) -> None:
+        """The simulated true channels as their (faulty) sensors would show them."""
+        from scipy.signal import lfilter
+        for key, sc in (("omega_engine_rad_s", col["we_scale"]), ("omega_clutch_rad_s", col["wc_scale"])):
+            if np.any(sc != 0.0):
+                out[key] = out[key] * (1.0 + sc)[:, None]
+        lag, off = col["tc_lag_s"], col["tc_offset_k"]
+        if not self.tc_names or (not np.any(lag > 0.0) and not np.any(off != 0.0)):
+            return
+        for name in self.tc_names:
+            x = out[name]
+            y = x.copy()
+            for u in np.unique(lag[lag > 0.0]):
+                rows = np.flatnonzero(lag == u)
+                a = 1.0 - np.exp(-self.dt / u)
+                # first-order lag from the true start value: y[k] = y[k-1] + a (x[k] - y[k-1])
+                x0 = x[rows, :1]
+                y[rows] = lfilter([a], [1.0, a - 1.0], x[rows] - x0, axis=1) + x0
+            out[name] = y + off[:, None]
+
+    def _window(self, a, b, B, cl, tb, a_lag, out, therm, nsub):
         p = self.plant
         e, d, v = p.engine, p.driveline, p.vehicle
         je = e.inertia_kg_m2
         j1 = d.disc_inertia_kg_m2 + d.gearbox_input_inertia_kg_m2
         r = v.tyre_radius_m
         k, c = d.shaft_stiffness_nm_rad, d.shaft_damping_nm_s_rad
-        hs = self.h
-        hh = 0.5 * hs
-        nsub = self.nsub
+        hs = self.dt / nsub
         qscale = 1.0 / (self.dt * self.n_pairs * self.area)
         # initial state: the measurement at the sample before the first replayed period
         a0 = max(a - 1, 0)
         i0 = self.ratio[a0]
         we_a, _ = self._start_fit(self.we_meas, a0)
         wc_a, acc_c = self._start_fit(self.wc_meas, a0)
-        we = np.full(B, we_a)
-        wc = np.full(B, wc_a)
+        sens = self._sensor
+        te_src, ke, kc = sens["te"], sens["ke"], sens["kc"]
+        we = we_a * ke          # a scaled speed sensor: the replay starts from the true speed
+        wc = wc_a * kc
         # wheels from the disc through the gear: consistent with wc (the twist rate of a
         # quasi-static twist is negligible)
-        ww = np.full(B, wc_a / i0 if i0 > 0 else 0.0)
+        ww = wc / i0 if i0 > 0 else np.zeros(B)
         theta = np.zeros(B)
         y = np.full(B, self.y_meas[a0])
         locked = np.full(B, abs(self.we_meas[a0] - self.wc_meas[a0]) < self.s.slip_rad_s)
@@ -633,16 +928,17 @@ class BatchReplay:
             temps0 = tb.outputs()
             cap0, _, _ = cl.fast(y, cl.prep(temps0[:, 1], temps0[:, 0]), np.abs(we - wc))
             tf0 = np.where(we - wc > 0.0, 1.0, -1.0) * cap0
-            theta = i0 * (tf0 - j1 * acc_c) / k
+            theta = i0 * (tf0 - j1 * acc_c * kc) / k
         if locked.any() and i0 > 0.0:
             # locked start: the drive shafts carry the torque that accelerates the vehicle and
             # overcomes the road load; quasi-static twist from the measured acceleration
             # (mean over the preceding locked_start_accel_s)
             m = max(a0 - int(round(self.s.locked_start_accel_s / self.dt)), 0)
             acc = (self.we_meas[a0] - self.we_meas[m]) / max((a0 - m) * self.dt, self.dt)
-            ts = i0 * (self.te_meas[a0] - (je + j1) * acc)
-            theta = np.full(B, ts / k)
+            ts = i0 * (te_src[..., a0] - (je + j1) * acc * ke)
+            theta = np.broadcast_to(ts / k, (B,)).copy()
             wc = we.copy()
+        y_sub, te_sub = self._inputs_at_substeps(nsub)
         seg = max(1, int(round(self.s.segment_s / self.dt)))
         l_obs = je / self.s.observer_tau_s if self.s.observer_tau_s > 0 else 0.0
         no_lag = bool(np.all(a_lag == 1.0))
@@ -654,13 +950,13 @@ class BatchReplay:
                 lk = abs(self.we_meas[jm] - self.wc_meas[jm]) < self.s.slip_rad_s
                 if lk:
                     locked = np.full(B, True)
-                    we = np.full(B, self.we_s[jm])
+                    we = self.we_s[jm] * ke
                     wc = we.copy()
                 else:
                     # slipping: only the engine speed (the drifting integrator) restarts; the disc
                     # stays with the driveline it is tied to
                     locked = np.full(B, False)
-                    we = np.full(B, self.we_s[jm])
+                    we = self.we_s[jm] * ke
             temps = tb.outputs()
             prep = cl.prep(temps[:, 1], temps[:, 0])
             i = self.ratio[jidx]
@@ -669,14 +965,26 @@ class BatchReplay:
             grade = float(self.grade[jidx])
             jp = max(jidx - 1, 0)
             heat = np.zeros(B)
+            tf_prev = lock_prev = None
             for sidx in range(nsub):
-                f = (sidx + 1) / nsub
-                y_m = self.y_meas[jp] + (self.y_meas[jidx] - self.y_meas[jp]) * f
-                te = self.te_meas[jp] + (self.te_meas[jidx] - self.te_meas[jp]) * f
+                if sidx > 0:
+                    tf_prev, lock_prev = tf_n, locked
+                # inputs at the sub-step centre: the implicit midpoint rule is second order only
+                # with the inputs at the midpoint (the plant's step_replay takes the end-of-step
+                # value, first order: on data integrated at a fine step the replay at 5 ms was off
+                # by 0.39 / 0.82 rad/s RMS engine / disc speed, an apparent bearing lead of ~h/2
+                # that the fit called actuator_lag; centred 0.010 / 0.060, docs/diagnose.md)
+                f = (sidx + 0.5) / nsub
+                y_m = y_sub[jidx, sidx]
+                if te_src is self.te_meas:
+                    te = te_sub[jidx, sidx]
+                else:
+                    # an engine-torque sensor candidate: its corrected estimate, at the same centre
+                    te = te_src[..., jp] + (te_src[..., jidx] - te_src[..., jp]) * f
                 if l_obs > 0.0:
                     # output-error observer on the engine speed (see class docstring)
                     f0 = sidx / nsub   # the measured speed at the start of the sub-step, like `we`
-                    w_m = self.we_meas[jp] + (self.we_meas[jidx] - self.we_meas[jp]) * f0
+                    w_m = (self.we_meas[jp] + (self.we_meas[jidx] - self.we_meas[jp]) * f0) * ke
                     te = te + l_obs * (w_m - we)
                 y = y_m if no_lag else y + (y_m - y) * a_lag
                 s0 = we - wc
@@ -743,15 +1051,21 @@ class BatchReplay:
             out["omega_engine_rad_s"][:, jidx] = we
             out["omega_clutch_rad_s"][:, jidx] = wc
             out["vehicle_speed_m_s"][:, jidx] = ww * r
+            # the clutch torque of a sub-step is its midpoint value: the sample (end of the period)
+            # is extrapolated half a sub-step from the last two, unless the lock state changed
+            # (a 0.1 ms plant's torque read 1.2 N m RMS off the last midpoint value on heavy launches)
+            if tf_prev is not None:
+                tf_n = np.where(locked == lock_prev, tf_n + 0.5 * (tf_n - tf_prev), tf_n)
             out["clutch_torque_nm"][:, jidx] = tf_n
             out["heat_flux_w_m2"][:, jidx] = q
             therm[:, :, jidx] = tb.outputs()
 
 
-def clutch_arrays(plant, columns: dict[str, np.ndarray]) -> ClutchModelArray:
+def clutch_arrays(plant, columns: dict[str, np.ndarray], curves: dict | None = None) -> ClutchModelArray:
     """Eq. (1)-(3) for a batch: the plant's array form with the clutch-model columns of ``columns``
-    (the rows of a parameter matrix keyed like :data:`PARAM_PATHS`) as per-row parameters."""
-    ov = {}
+    (the rows of a parameter matrix keyed like :data:`PARAM_PATHS`) as per-row parameters, and the
+    correction curves ``curves`` (hook field -> knots (K,) / values (B, K))."""
+    ov = dict(curves or {})
     for short, v in columns.items():
         model, path, _ = PARAM_PATHS[short]
         section, _, field = path.rpartition(".")
@@ -762,3 +1076,42 @@ def clutch_arrays(plant, columns: dict[str, np.ndarray]) -> ClutchModelArray:
 
 def _facing_radii(plant):
     return facing_radii(plant)
+
+
+#: curve family of a physical candidate's law -> (quantity, unit)
+CURVE_QUANTITY = {"fade": ("correction added to f(theta) over the facing temperature", "-"),
+                  "load": ("relative clamp-load change over the cushion temperature", "-"),
+                  "touch": ("kiss-point shift over the cushion temperature", "m")}
+
+
+def correction_curve(replay: BatchReplay, name: str, params, x, temps_k) -> np.ndarray | None:
+    """The correction a fitted candidate ``name`` (parameters ``params`` at ``x``) makes to its
+    mechanism's law at ``temps_k``, in the units of :data:`CURVE_QUANTITY` (None for a candidate
+    without a law over temperature): the spline members their curve, the linear laws the
+    difference of the plant's law at ``x`` from the nominal one."""
+    if name not in SPLINE_FAMILIES:
+        return None
+    fam = SPLINE_FAMILIES[name][0]
+    t = np.asarray(temps_k, float)
+    v = dict(zip(params, np.asarray(x, float)))
+    spl = [p for p in params if PARAM_PATHS[p][0] == "curve"]
+    out = np.zeros_like(t)
+    if spl:
+        prefix = spl[0].rsplit("_", 1)[0]
+        kn, vals = replay.member_curve(prefix, np.array([v[p] for p in spl]))
+        out = out + np.interp(t, kn, vals)
+    p = replay.plant
+    if fam == "fade" and "fade_per_k" in v:
+        on = p.friction.fade_onset_k
+        out = out - (v["fade_per_k"] - p.friction.fade_per_k) * np.maximum(t - on, 0.0)
+    if fam == "load" and "softening_per_k" in v:
+        cu = p.cushion
+        s0 = np.maximum(1.0 - cu.softening_per_k * (t - cu.softening_ref_temp_k), cu.softening_min)
+        s1 = np.maximum(1.0 - v["softening_per_k"] * (t - cu.softening_ref_temp_k), cu.softening_min)
+        out = out + s1 / s0 - 1.0
+    if fam == "touch":
+        cl = p.clutch
+        out = out + (v.get("touch_offset_m", cl.touch_offset_m) - cl.touch_offset_m)
+        if "touch_drift_m_per_k" in v:
+            out = out + (v["touch_drift_m_per_k"] - cl.touch_drift_m_per_k) * (t - cl.touch_ref_temp_k)
+    return out

@@ -14,6 +14,11 @@
   and Influence in Regression*, 1982, sec. 5.4); more steps converge to the exact refit.
 * :func:`run_jobs` - many sequential fits run concurrently, their model calls stacked into
   one batched call.
+* :func:`profile_intervals` - profile-likelihood intervals: for each parameter a grid of values
+  around the fit, the other parameters at their conditional optimum (one Gauss-Newton step from
+  the fit), all grid points in one model call; the interval is where
+  ``(RSS(x_k) - RSS_min) / s^2 <= chi2_1(level)`` with ``s^2`` the residual variance inflated by the
+  residuals' autocorrelation time (Venzon & Moolgavkar, Appl. Stat. 37, 1988; Seber & Wild sec. 5.4).
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["BatchResidual", "FitResult", "fit_bounded", "leave_one_group_out", "run_jobs"]
+__all__ = ["BatchResidual", "FitResult", "fit_bounded", "leave_one_group_out", "run_jobs", "profile_intervals"]
 
 #: batched model: X (B, p) -> normalized residual vectors (B, m)
 BatchResidual = Callable[[np.ndarray], np.ndarray]
@@ -329,3 +334,72 @@ def run_jobs(run_fn: Callable[[np.ndarray], np.ndarray], jobs: list[Callable]) -
         if e is not None:
             raise e
     return outputs
+
+
+#: profile grid offsets in local standard errors
+_PROFILE_OFFSETS = np.concatenate([-np.array([32, 24, 16, 12, 8, 6, 4, 3, 2.5, 2, 1.5, 1, 0.5, 0.25]), [0.0],
+                                   np.array([0.25, 0.5, 1, 1.5, 2, 2.5, 3, 4, 6, 8, 12, 16, 24, 32])])
+
+
+def profile_intervals(resid: BatchResidual, fit: FitResult, lo, hi, scale, *, inflation: float = 1.0,
+                      level: float = 0.95) -> np.ndarray:
+    """Profile-likelihood intervals (p, 2) of the parameters of ``fit`` at ``level``.
+
+    For parameter k the grid is ``x_k +- (0.25 .. 32)`` inflated local standard errors (denser near
+    the fit, so a profile much wider than the local curvature says is still found), clipped to the
+    bounds; at each grid value the other parameters take the
+    Gauss-Newton conditional optimum from the fit's Jacobian.  The interval ends where the
+    profiled RSS rises by ``chi2_1(level) s^2`` (linear interpolation between grid points); a
+    profile that stays below that up to a bound ends at the bound.
+    """
+    from scipy import stats as _st
+
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    D = np.asarray(scale, float)
+    x, J, r = fit.x, fit.jac, fit.r
+    p = x.size
+    m = r.size
+    s2 = fit.rss / max(m - p, 1) * max(float(inflation), 1.0)
+    crit = float(_st.chi2.ppf(level, 1)) * s2
+    rows, grids = [], []
+    for k in range(p):
+        sig = float(fit.std[k]) * np.sqrt(max(inflation, 1.0))
+        if not np.isfinite(sig) or sig <= 0.0:
+            sig = 0.01 * D[k]
+        g = np.unique(np.clip(x[k] + sig * _PROFILE_OFFSETS, lo[k], hi[k]))
+        grids.append(g)
+        others = [i for i in range(p) if i != k]
+        for v in g:
+            xx = x.copy()
+            xx[k] = v
+            if others:
+                Jo = J[:, others]
+                rr = r + J[:, k] * (v - x[k])
+                du = -np.linalg.lstsq(Jo, rr, rcond=None)[0]
+                xx[others] = np.clip(x[others] + du, lo[others], hi[others])
+            rows.append(xx)
+    R = resid(np.array(rows))
+    rss = np.einsum("ij,ij->i", R, R)
+    out = np.empty((p, 2))
+    off = 0
+    for k, g in enumerate(grids):
+        q = rss[off:off + g.size] - fit.rss
+        off += g.size
+        i0 = int(np.argmin(np.abs(g - x[k])))
+        ends = []
+        for direction in (-1, 1):
+            i = i0
+            end = g[0] if direction < 0 else g[-1]
+            while 0 <= i + direction < g.size:
+                j = i + direction
+                if q[j] > crit:
+                    # interpolate the crossing between g[i] (inside) and g[j]
+                    a = max(q[i], 0.0)
+                    w = (crit - a) / (q[j] - a) if q[j] > a else 1.0
+                    end = g[i] + w * (g[j] - g[i])
+                    break
+                i = j
+            ends.append(end)
+        out[k] = (min(ends[0], x[k]), max(ends[1], x[k]))
+    return out

@@ -14,6 +14,7 @@ import dataclasses as _dc
 
 import numpy as np
 
+from clutch_analysis.candidates import bound_for
 from clutch_analysis.diagnose_compare import Comparison, unit
 from clutch_analysis.diagnose_settings import DiagnoseSettings
 
@@ -41,14 +42,31 @@ class CandidateResult:
     fit_success: bool = True
     correction: np.ndarray | None = None   # fitted minus nominal normalized prediction (m,)
     r_heldout: np.ndarray | None = None    # held-out normalized residuals (m,)
+    kind: str = "physics"                  # 'physics' | 'sensor'
+    shape: str = "linear"                  # family member: 'linear' | 'spline<n>'
+    x_folds: np.ndarray | None = None      # leave-one-engagement-out fits (G, p)
+    fit: object | None = None              # the FitResult (not serialized)
+    interval: np.ndarray | None = None     # (p, 2) 95 % interval (profile likelihood and engagement jackknife)
+    curve: dict | None = None              # fitted correction curve with its 95 % band
+    members: list | None = None            # every member of the family tried (shape, held-out error)
+    detection_limit: dict | None = None    # param -> smallest size this data set reveals
 
     def as_json(self, units: dict[str, str]) -> dict:
-        return {"name": self.name, "score": round(float(self.score), 4),
-                "params": {p: float(v) for p, v in zip(self.params, self.x)},
-                "uncertainty": {p: float(v) for p, v in zip(self.params, self.std)},
-                "units": {p: units[p] for p in self.params},
-                "delta_bic": round(float(self.delta_bic), 2), "whiteness": round(float(self.whiteness), 3),
-                "supported": bool(self.supported)}
+        out = {"name": self.name, "score": round(float(self.score), 4),
+               "params": {p: float(v) for p, v in zip(self.params, self.x)},
+               "uncertainty": {p: float(v) for p, v in zip(self.params, self.std)},
+               "units": {p: units[p] for p in self.params},
+               "delta_bic": round(float(self.delta_bic), 2), "whiteness": round(float(self.whiteness), 3),
+               "supported": bool(self.supported), "kind": self.kind, "shape": self.shape}
+        if self.interval is not None:
+            out["interval_95"] = {p: [float(a), float(b)] for p, (a, b) in zip(self.params, self.interval)}
+        if self.curve is not None:
+            out["curve"] = self.curve
+        if self.members:
+            out["members"] = self.members
+        if self.detection_limit is not None:
+            out["detection_limit"] = self.detection_limit
+        return out
 
 
 def score(ms_nom: np.ndarray, ms_c: np.ndarray) -> float:
@@ -114,8 +132,8 @@ def design_start(run_rows, theta0, idx, params, cur_x, bounds, starts, n_points:
     """
     from scipy.stats import qmc
 
-    lo = np.array([getattr(bounds, p).lo for p in params], float)
-    hi = np.array([getattr(bounds, p).hi for p in params], float)
+    lo = np.array([bound_for(bounds, p).lo for p in params], float)
+    hi = np.array([bound_for(bounds, p).hi for p in params], float)
     X = np.clip(np.array(starts, float), lo, hi)
     if n_points > 0:
         k = len(cur_x)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import dataclasses as _dc
 
 from clutch_core.config import load_section, param
-from clutch_analysis.candidates import CandidateBounds, ReplaySettings
+from clutch_analysis.candidates import CandidateBounds, CurveSettings, ReplaySettings
 from clutch_analysis.measured import default_config_path
 
-__all__ = ["SigmaFloor", "ReplayAccuracy", "SensorSigma", "DiagnoseSettings", "load_settings"]
+__all__ = ["SigmaFloor", "ReplayAccuracy", "SensorSigma", "DiagnoseSettings", "load_settings", "load_curve_settings"]
 
 
 @_dc.dataclass(frozen=True)
@@ -67,6 +67,8 @@ class DiagnoseSettings:
     stop_sigma: float = param("-", "a fit stops when the Gauss-Newton model puts the optimum within this many "
                               "standard errors", 1e-6, 1.0)
     loeo_steps: int = param("-", "Gauss-Newton steps per left-out fold", 1, 10)
+    interval_level: float = param("-", "confidence level of the reported intervals (profile likelihood and "
+                                  "engagement jackknife)", 0.5, 0.999)
     rel_step: float = param("-", "finite-difference step / parameter scale", 1e-6, 0.5)
     lb_lags: int = param("-", "Ljung-Box lags", 1, 200)
     temp_bins_c: tuple[float, ...] = param("degC", "facing-temperature range edges of the residual table",
@@ -82,3 +84,8 @@ def load_settings(path=None):
     return (load_section(p, "diagnose_node", DiagnoseSettings, key="diagnosis"),
             load_section(p, "diagnose_node", ReplaySettings, key="replay"),
             load_section(p, "diagnose_node", CandidateBounds, key="candidates"))
+
+
+def load_curve_settings(path=None) -> CurveSettings:
+    """The correction-curve families (config/diagnose.yaml ``curves``)."""
+    return load_section(path or default_config_path(), "diagnose_node", CurveSettings, key="curves")

@@ -13,6 +13,14 @@ itself (:func:`noise_sigma`), so a model that is right leaves ``r`` ~ N(0, 1), w
   ``m ln(RSS/m) + 2p`` and ``m ln(RSS/m) + p ln m`` (Burnham & Anderson, 2002, sec. 2.2).
 * :func:`ljung_box` - residual whiteness, ``Q = m (m+2) sum_k rho_k^2 / (m-k)``, chi-square
   with ``lags`` degrees of freedom under whiteness (Ljung & Box, Biometrika 65, 1978).
+* :func:`detection_size` - the smallest size of an effect a data set reveals: an effect of size
+  ``d`` along the residual's derivative ``j`` (at nominal) adds ``d^2 sum(j_c^2) / n_c`` to the mean
+  square of channel c (the cross term with the noise vanishes in expectation), so the channel's
+  mean square crosses ``limit_c`` at ``d_c = sqrt((limit_c - base_c) n_c / sum(j_c^2))``; the
+  smallest over the channels is the detection limit (the linearised power of the verdict test).
+* :func:`jackknife_std` - delete-one-group jackknife standard error,
+  ``sqrt((G - 1) / G sum_g (x_g - mean x)^2)`` (Efron & Stein, Ann. Stat. 9, 1981; with engagements
+  as the groups it carries the between-engagement scatter that the local Jacobian misses).
 """
 
 from __future__ import annotations
@@ -20,7 +28,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-__all__ = ["rms", "noise_sigma", "ljung_box", "information_criteria"]
+__all__ = ["rms", "noise_sigma", "ljung_box", "information_criteria", "detection_size", "jackknife_std",
+           "t_quantile"]
 
 
 def rms(x: np.ndarray, axis=None) -> np.ndarray:
@@ -59,3 +68,32 @@ def information_criteria(rss: float, m: int, p: int) -> tuple[float, float]:
     rss = max(float(rss), 1e-300)
     ll = m * np.log(rss / m)
     return float(ll + 2.0 * p), float(ll + p * np.log(m))
+
+
+def detection_size(j: np.ndarray, chan_of: np.ndarray, base_ms: np.ndarray, limit_ms: np.ndarray) -> float:
+    """Smallest |d| at which ``base_ms_c + d^2 sum(j_c^2) / n_c`` exceeds ``limit_ms_c`` for some channel
+    (``j`` (m,) the derivative of the normalized residual along the effect; inf if no channel sees it)."""
+    best = np.inf
+    for c in range(base_ms.size):
+        sel = chan_of == c
+        n = int(np.sum(sel))
+        s = float(np.sum(j[sel] ** 2))
+        if n == 0 or s <= 0.0:
+            continue
+        room = max(float(limit_ms[c] - base_ms[c]), 0.0)
+        best = min(best, float(np.sqrt(room * n / s)))
+    return best
+
+
+def jackknife_std(x_folds: np.ndarray) -> np.ndarray:
+    """Delete-one-group jackknife standard error of the rows ``x_folds`` (G, p)."""
+    x = np.asarray(x_folds, float)
+    g = x.shape[0]
+    if g < 2:
+        return np.zeros(x.shape[1:])
+    return np.sqrt((g - 1.0) / g * np.sum((x - x.mean(axis=0)) ** 2, axis=0))
+
+
+def t_quantile(level: float, dof: int) -> float:
+    """Two-sided Student-t quantile (``level`` = 0.95 -> t_{0.975, dof})."""
+    return float(stats.t.ppf(0.5 + 0.5 * level, max(int(dof), 1)))

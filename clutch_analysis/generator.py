@@ -128,6 +128,8 @@ class Driver:
 @dataclass(frozen=True)
 class GeneratorSettings:
     sample_period_s: float = param("s", "logging period (a multiple of the plant sub-step)", 1e-4, 1.0)
+    plant_substep_s: float = param("s", "sub-step the rig's plant is integrated at (finer than the replay's: the "
+                                   "world is not integrated at the replay's step)", 1e-4, 0.01)
     default_recipe: str = param("-", "manoeuvre sequence, e.g. 'launch,heavy*3,hill_start'")
     thermocouple_r_m: float = param("m", "radius of the generated pressure-plate thermocouple", 0.0, 1.0,
                                     lo_open=True)
@@ -216,12 +218,30 @@ def _smooth(x: float) -> float:
 def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float] | None = None, seed: int = 0,
              noise_scale: float = 1.0, thermocouple: bool = True, torque_sensor: bool = False,
              vehicle_speed: bool = True, plant=None, thermal=None, settings: GeneratorSettings | None = None,
-             source: str = "<generated>"):
+             source: str = "<generated>", substep_s: float | None = None, sample_period_s: float | None = None,
+             jitter_s: float = 0.0, channel_delay_s: dict[str, float] | None = None, start_s: float = 0.0,
+             initial_temp_k: float | None = None):
     """Simulate the recipe with the hidden ``effects`` and return ``(MeasuredData, truth)``.
 
     ``effects`` maps parameter short names (see :data:`EFFECTS`) to their true values;
     ``truth`` records them with the per-sample facing temperature (never written to the
     data file).
+
+    How the data comes (issue #13 item 6; defaults from ``config/diagnose.yaml`` ``generator``):
+
+    * ``substep_s``: the sub-step the plant is integrated at (``generator.plant_substep_s``);
+    * ``sample_period_s``: the logging period (``generator.sample_period_s``); a period that
+      divides the thermal step (1 kHz: 1 ms) is the rig's control period (its driver and
+      inputs run at that rate), a longer one (50 Hz) keeps every k-th period of the thermal step;
+    * ``jitter_s``: the samples are taken at ``t_k + u``, u uniform in +-``jitter_s`` (below
+      0.45 periods), and stamped with their true time (values interpolated in the simulated
+      trace, noise added after);
+    * ``channel_delay_s``: {channel: d}: that channel logs its value of ``d`` seconds earlier
+      (a constant delay, e.g. a filtered or CAN-buffered signal);
+    * ``start_s``: the log starts at this time (mid-engagement when it falls in one);
+    * ``initial_temp_k``: the uniform temperature of the clutch when the recipe starts
+      (``thermal.initial_temp_k`` when None): a log that starts warm.
+    ``thermocouple=False`` drops the thermocouple channel.
     """
 
     st = settings or load_generator_settings()
@@ -231,13 +251,29 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
         recipe = parse_recipe(recipe or st.default_recipe)
     effects = dict(effects or {})
     pp, tp = apply_effects(plant_nom, thermal_nom, effects)
+    if initial_temp_k is not None:
+        tp = dataclasses.replace(tp, initial_temp_k=float(initial_temp_k))
     rng = np.random.default_rng(seed)
-    dt = pp.sim.control_period_s
-    if abs(st.sample_period_s - dt) > 1e-12:
-        raise ConfigError(f"generator.sample_period_s {st.sample_period_s:g} s must equal the plant control "
-                          f"period {dt:g} s")
+    sp = float(sample_period_s if sample_period_s is not None else st.sample_period_s)
+    th_dt = tp.dt_s
+    if sp <= th_dt + 1e-12:
+        dt, keep = sp, 1                 # the rig's control period is the logging period
+        if abs(th_dt / dt - round(th_dt / dt)) > 1e-9:
+            raise ConfigError(f"generator: sample period {sp:g} s must divide the thermal step {th_dt:g} s "
+                              "or be a multiple of it")
+    else:
+        dt, keep = th_dt, int(round(sp / th_dt))
+        if abs(keep * th_dt - sp) > 1e-9:
+            raise ConfigError(f"generator: sample period {sp:g} s must divide the thermal step {th_dt:g} s "
+                              "or be a multiple of it")
+    sub = float(substep_s if substep_s is not None else st.plant_substep_s)
+    sub = dt / max(1, int(round(dt / sub)))
+    try:
+        pp = dataclasses.replace(pp, sim=dataclasses.replace(pp.sim, control_period_s=dt, substep_s=sub))
+    except ValueError as exc:
+        raise ConfigError(f"generator: plant step: {exc}") from None
     radii = facing_radii(pp)
-    th = FullThermalModel(tp, radii, dt)
+    th = FullThermalModel(tp, radii, th_dt)
     loop = ClosedLoop(None, pp, th)        # the rig: plant + FE truth, driven by the profile below
     probe = np.array([[st.thermocouple_r_m, st.thermocouple_z_m]])
     dv = st.driver
@@ -365,6 +401,15 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
                 break
         we_keep = plant_obj.we
     arr = {k: np.asarray(v, float) for k, v in rec.items()}
+    n_th = int(round(th_dt / dt))
+    if n_th > 1:
+        # logged faster than the thermal step: the thermal state is exact at the end of each
+        # thermal step (every n_th-th period) and is interpolated linearly between (a real
+        # thermocouple reads a continuous temperature, not the FE model's staircase)
+        idx = np.arange(n_th - 1, arr["t_s"].size, n_th)
+        for k in ("tc", "facing_k"):
+            arr[k] = np.interp(arr["t_s"], arr["t_s"][idx], arr[k][idx])
+    arr = _as_logged(arr, keep, sp, jitter_s, channel_delay_s or {}, start_s, rng)
     n = arr["t_s"].size
     ns = st.noise
     sc = noise_scale
@@ -385,8 +430,47 @@ def generate(recipe: list[str] | str | None = None, *, effects: dict[str, float]
     if thermocouple:
         ch["tc_pp_k"] = arr["tc"] + rng.normal(0, ns.temp_k * sc, n)
         tcs["tc_pp_k"] = (st.thermocouple_r_m, st.thermocouple_z_m)
-    data = MeasuredData(source=source, t_s=arr["t_s"], channels=ch, engagement=arr["engagement"].astype(int),
+    _, eng = np.unique(arr["engagement"], return_inverse=True)
+    data = MeasuredData(source=source, t_s=arr["t_s"], channels=ch, engagement=eng.astype(int),
                         thermocouples=tcs, meta={}, notes=[])
     truth = {"effects": effects, "recipe": list(recipe), "max_facing_temp_k": float(arr["facing_k"].max()),
-             "facing_temp_k": arr["facing_k"], "heat_flux_w_m2": arr["flux"], "seed": seed, "noise_scale": noise_scale}
+             "facing_temp_k": arr["facing_k"], "heat_flux_w_m2": arr["flux"], "seed": seed, "noise_scale": noise_scale,
+             "plant_substep_s": sub, "sample_period_s": sp, "jitter_s": jitter_s,
+             "channel_delay_s": dict(channel_delay_s or {}), "start_s": start_s,
+             "initial_temp_k": tp.initial_temp_k}
     return data, truth
+
+
+def _as_logged(arr: dict[str, np.ndarray], keep: int, sp: float, jitter_s: float, delay: dict[str, float],
+               start_s: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The simulated trace (one row per rig period) as the logger records it: every ``keep``-th
+    period, stamps jittered by up to ``jitter_s`` (true stamps, interpolated values), channels in
+    ``delay`` shifted by their delay, the part before ``start_s`` cut off."""
+    t = arr["t_s"]
+    for c, d in delay.items():
+        if c not in arr or c in ("t_s", "engagement"):
+            raise ConfigError(f"generator: channel_delay_s: unknown channel {c!r}")
+        arr[c] = np.interp(t - float(d), t, arr[c])
+    if keep > 1:
+        arr = {k: v[keep - 1::keep] for k, v in arr.items()}
+        t = arr["t_s"]
+    if jitter_s > 0.0:
+        if jitter_s >= 0.45 * sp:
+            raise ConfigError(f"generator: jitter_s {jitter_s:g} s must stay below 0.45 sample periods")
+        tj = t + rng.uniform(-jitter_s, jitter_s, t.size)
+        tj[0], tj[-1] = t[0], t[-1]
+        step = {"engagement", "gear", "road_grade_rad", "vehicle_mass_kg"}
+        out = {}
+        for k, v in arr.items():
+            if k == "t_s":
+                out[k] = tj
+            elif k in step:
+                out[k] = v[np.clip(np.searchsorted(t, tj, side="right") - 1, 0, t.size - 1)]
+            else:
+                out[k] = np.interp(tj, t, v)
+        arr = out
+        t = tj
+    if start_s > 0.0:
+        m = arr["t_s"] >= start_s
+        arr = {k: v[m] for k, v in arr.items()}
+    return arr

@@ -48,10 +48,12 @@ import numpy as np
 from clutch_core.config import config_dir, load_section, param, read_text
 from clutch_core.errors import MeasuredDataError
 from clutch_core.units import KELVIN_OFFSET
+from clutch_analysis.diagnose_stats import noise_sigma
 
 __all__ = [
     "REQUIRED", "OPTIONAL", "UNIT_HINTS", "MeasuredLimits", "ChannelLimits", "MeasuredData",
     "load_limits", "load_measured", "read_csv", "write_csv", "validate", "segment_engagements",
+    "InputSettings", "load_input_settings", "resample_uniform", "lowpass_fir",
 ]
 
 SCHEMA_VERSION = 1
@@ -158,6 +160,13 @@ class MeasuredData:
     thermocouples: dict[str, tuple[float, float]] = field(default_factory=dict)
     meta: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    #: a decimated log keeps its inputs at the logged rate (``t_s``, ``actuator_pos_m``,
+    #: ``engine_torque_nm``): the replay evaluates them at its sub-step centres
+    inputs_hr: dict[str, np.ndarray] | None = None
+    #: sensor noise of a channel of a decimated log [SI]: the noise of the log as it came (MAD of
+    #: second differences) times the anti-alias filter's noise gain sqrt(sum h^2); the estimate on
+    #: the decimated samples is biased low by the filter's correlation (0.083 for 0.095 K)
+    noise_hint: dict[str, float] | None = None
 
     @property
     def n(self) -> int:
@@ -453,8 +462,10 @@ def load_measured(path: str | Path, limits: MeasuredLimits | None = None) -> Mea
 # --------------------------------------------------------------------------- rosbag2
 
 #: topic -> channel.  Scalar topics are ``std_msgs/msg/Float64`` (value in the channel's
-#: SI unit) stamped with the bag receive time [ns]; a ``tc_<name>_k`` topic may also be
-#: ``sensor_msgs/msg/Temperature`` (degC by that message's definition, converted to K).
+#: SI unit) timed by the bag's log (receive) time [ns]; a ``tc_<name>_k`` topic may also be
+#: ``sensor_msgs/msg/Temperature`` (degC by that message's definition, converted to K),
+#: timed like ``measurements`` by its header stamp.  Topic names may be relative or fully
+#: qualified (``/measurements``, ``/car1/measurements``).
 BAG_TOPICS = {
     "omega_engine_rad_s": ("engine_speed", "measured/omega_engine_rad_s"),
     "omega_clutch_rad_s": ("clutch_speed", "measured/omega_clutch_rad_s"),
@@ -521,26 +532,36 @@ def read_bag_columns(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str,
                 raise MeasuredDataError(f"{path}: bag has none of the measured-data topics ({JOINTSTATE_TOPIC}, "
                                   f"{', '.join(t[0] for t in BAG_TOPICS.values())})")
             chan_of = {c.id: ch for c, ch in conns}
+            # per connection: (log time, header stamp or None, channel, value)
+            samples: dict[int, list[tuple[int, int | None, str, float]]] = {}
             for c, ts, raw in reader.messages(connections=[c for c, _ in conns]):
                 msg = reader.deserialize(raw, c.msgtype)
                 ch = chan_of[c.id]
+                rows = samples.setdefault(c.id, [])
+                header = getattr(msg, "header", None)
+                st = (int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)) if header else None
                 if ch == JOINTSTATE_TOPIC:
                     for row, field_name, chan in JOINTSTATE_ROWS:
                         if row in msg.name:
                             k = list(msg.name).index(row)
                             arr = getattr(msg, field_name)
                             if k < len(arr):
-                                s_ = series.setdefault(chan, ([], []))
-                                s_[0].append(int(ts))
-                                s_[1].append(float(arr[k]))
+                                rows.append((int(ts), st, chan, float(arr[k])))
                     continue
                 if hasattr(msg, "temperature"):
                     val = float(msg.temperature) + KELVIN_OFFSET
                 else:
                     val = float(msg.data)
-                s = series.setdefault(ch, ([], []))
-                s[0].append(int(ts))
-                s[1].append(val)
+                rows.append((int(ts), st, ch, val))
+            # the sample time is the header stamp where the messages carry one (the log time
+            # is the recorder's receive time), the log time for headerless ones (Float64) or
+            # a writer that left every stamp at zero
+            for rows in samples.values():
+                stamped = any(st for _, st, _, _ in rows)
+                for ts, st, chan, val in rows:
+                    s_ = series.setdefault(chan, ([], []))
+                    s_[0].append(st if stamped else ts)
+                    s_[1].append(val)
     except MeasuredDataError:
         raise
     except Exception as exc:  # rosbags raises several types for truncated/corrupt storage
@@ -578,3 +599,117 @@ def read_bag_columns(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str,
         if _TC_RE.match(ch) and ch not in tcs:
             raise MeasuredDataError(f"{path}: thermocouple topic {ch}: no position in metadata.yaml custom_data")
     return cols, tcs, meta
+
+
+# --------------------------------------------------------------------------- data as it comes
+
+#: channels that hold a value until the next sample (resampled by the previous sample, never filtered)
+STEP_CHANNELS = ("gear", "road_grade_rad", "vehicle_mass_kg")
+
+
+@dataclass(frozen=True)
+class InputSettings:
+    """How the diagnosis takes data as it comes (``config/diagnose.yaml`` ``input``)."""
+
+    jitter_tol: float = param("-", "largest |period - median period| / median period still taken as uniform "
+                              "sampling", 0.0, 0.5)
+    decimate_min_ratio: float = param("-", "replay period / sample period from which a log is low-pass filtered "
+                                      "and decimated to the replay period", 1.0)
+    fir_periods: float = param("-", "half length of the anti-alias FIR filter in replay periods", 1.0, 20.0)
+    max_delay_s: float = param("s", "largest channel delay searched", 0.0, 1.0, lo_open=True)
+    min_delay_s: float = param("s", "smallest channel delay corrected", 0.0)
+    warm_start_k: float = param("K", "a log whose thermocouple starts this far above the nominal initial "
+                                "temperature starts warm (its initial temperature is fitted)", 0.0)
+    pre_heat_max_w_m2: float = param("W/m^2", "largest pre-start flux searched for a log that starts "
+                                     "mid-engagement", 0.0, lo_open=True)
+    initial_temp_span_k: float = param("K", "initial-temperature search range (around a warm thermocouple start; "
+                                       "above nominal for a log without thermocouple that starts mid-engagement)",
+                                       0.0)
+
+
+def load_input_settings(path: str | Path | None = None) -> InputSettings:
+    return load_section(path or default_config_path(), "diagnose_node", InputSettings, key="input")
+
+
+def lowpass_fir(x: np.ndarray, cutoff_ratio: float, half_taps: int) -> np.ndarray:
+    """Zero-phase low-pass of uniformly sampled ``x``: a Hamming-windowed sinc with cutoff
+    ``cutoff_ratio`` x the sample rate, ``2 half_taps + 1`` taps, unit DC gain, centred (no delay:
+    a delay would read as an actuator lag), ends padded with the end values."""
+    h = _fir(cutoff_ratio, half_taps)
+    xp = np.pad(np.asarray(x, float), half_taps, mode="edge")
+    return np.convolve(xp, h, mode="valid")
+
+
+def _fir(cutoff_ratio: float, half_taps: int) -> np.ndarray:
+    n = np.arange(-half_taps, half_taps + 1)
+    h = 2.0 * cutoff_ratio * np.sinc(2.0 * cutoff_ratio * n) * np.hamming(n.size)
+    return h / h.sum()
+
+
+def resample_uniform(data: MeasuredData, period_s: float, settings: InputSettings) -> tuple[MeasuredData, list[str]]:
+    """``data`` on a uniform grid for a replay at ``period_s``, with what was done as notes.
+
+    * non-uniform stamps (jitter beyond ``jitter_tol`` of the median period): linear
+      interpolation onto a uniform grid at the median period;
+    * a log faster than the replay by at least ``decimate_min_ratio`` (1 kHz for a 100 Hz
+      replay): anti-alias low-pass (:func:`lowpass_fir`, cutoff at the Nyquist rate of the
+      replay, so the decimated sensor noise stays white) and samples every ``period_s``.  The
+      replay interpolates its inputs linearly over a period and compares at its grid, so
+      content above that Nyquist rate is not modelled; the filter passes the driveline modes
+      (shuffle ~2.7 Hz, disc ~9 Hz) within 0.4 % (81 taps for 1 kHz -> 100 Hz: gain 1.0005 at
+      2.7 Hz, 1.004 at 9 Hz, 0.998 at 30 Hz, 0.50 at 50 Hz);
+    * a slower log (50 Hz) is left as it is (the replay interpolates it).
+    Step channels (:data:`STEP_CHANNELS`) and the engagement index take the previous sample.
+    """
+    t = data.t_s
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    notes: list[str] = []
+    jit = float(np.max(np.abs(dt - med))) / med
+    decimate = period_s / med >= settings.decimate_min_ratio
+    if jit <= settings.jitter_tol and not decimate:
+        return data, notes
+    ch = data.channels
+    eng = data.engagement
+    hint = None
+    if jit > settings.jitter_tol:
+        # the grid period: the mean period (the median of jittered periods is off by ~1 %), the
+        # replay's when within the tolerance of it (no second interpolation in the replay)
+        med = (t[-1] - t[0]) / (t.size - 1)
+        if abs(med - period_s) <= settings.jitter_tol * period_s:
+            med = period_s
+        decimate = period_s / med >= settings.decimate_min_ratio
+        tu = t[0] + med * np.arange(int(np.floor((t[-1] - t[0]) / med + 1e-9)) + 1)
+        # white noise interpolated at fraction f between two stamps has the variance
+        # (1 - f)^2 + f^2 of one sample: the resampled noise is the log's times its RMS gain (the
+        # estimate on the resampled trace read 0.09 for 0.15 rad/s with +-3 ms jitter at 100 Hz)
+        j = np.clip(np.searchsorted(t, tu, side="right") - 1, 0, t.size - 2)
+        f = np.clip((tu - t[j]) / (t[j + 1] - t[j]), 0.0, 1.0)
+        g_int = float(np.sqrt(np.mean((1.0 - f) ** 2 + f ** 2)))
+        hint = {k: noise_sigma(v) * g_int for k, v in ch.items() if k not in STEP_CHANNELS}
+        ch, eng = _on_grid(t, ch, eng, tu, lambda x: x)
+        notes.append(f"t_s: non-uniform stamps (periods {dt.min() * 1e3:.3g}-{dt.max() * 1e3:.3g} ms): resampled "
+                     f"onto a uniform {med * 1e3:.3g} ms grid")
+        t = tu
+    if decimate:
+        ratio = period_s / med
+        half = int(np.ceil(settings.fir_periods * ratio))
+        tg = t[0] + period_s * np.arange(int(np.floor((t[-1] - t[0]) / period_s + 1e-9)) + 1)
+        inputs_hr = {"t_s": t, "actuator_pos_m": ch["actuator_pos_m"], "engine_torque_nm": ch["engine_torque_nm"]}
+        gain = float(np.sqrt(np.sum(_fir(0.5 / ratio, half) ** 2)))
+        hint = {k: (hint[k] if hint else noise_sigma(v)) * gain for k, v in ch.items() if k not in STEP_CHANNELS}
+        ch, eng = _on_grid(t, ch, eng, tg, lambda x: lowpass_fir(x, 0.5 / ratio, half))
+        notes.append(f"t_s: {1.0 / med:.4g} Hz log low-pass filtered (zero-phase FIR, {2 * half + 1} taps, cutoff "
+                     f"{0.5 / period_s:.4g} Hz) and decimated to the replay's {1.0 / period_s:.4g} Hz")
+        t = tg
+    return dataclasses.replace(data, t_s=t, channels=ch, engagement=eng, notes=list(data.notes) + notes,
+                               inputs_hr=inputs_hr if decimate else data.inputs_hr,
+                               noise_hint=hint if hint is not None else data.noise_hint), notes
+
+
+def _on_grid(t, ch, eng, tg, filt):
+    prev = np.clip(np.searchsorted(t, tg + 1e-12, side="right") - 1, 0, t.size - 1)
+    out = {}
+    for k, v in ch.items():
+        out[k] = v[prev] if k in STEP_CHANNELS else np.interp(tg, t, filt(v))
+    return out, eng[prev]

@@ -11,7 +11,7 @@ import json
 import numpy as np
 from pathlib import Path
 
-__all__ = ["print_report", "observer_figure", "summary_markdown"]
+__all__ = ["print_report", "observer_figure", "summary_markdown", "correction_curve_figure"]
 
 
 def _f(v, fmt):
@@ -70,3 +70,31 @@ def summary_markdown(reports) -> str:
                          f"{_f(e['interface_peak_est_k'], '.1f')} | {_f(e['observer_error_max_k'], '.2f')} | "
                          f"{_f(e['missed_deadlines'], 'd')} |")
     return "\n".join(lines) + "\n"
+
+
+def correction_curve_figure(curves: list[tuple[str, dict]], path) -> bool:
+    """The fitted correction curves of ``clutch diagnose`` (``(cause name, curve dict)`` with
+    ``temp_c``, ``value``, ``lo``, ``hi``, ``quantity``, ``unit``, ``level``), one panel each, the band
+    shaded; returns False (nothing written) when there is no curve."""
+    curves = [(n, c) for n, c in curves if c]
+    if not curves:
+        return False
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(curves), figsize=(5.0 * len(curves), 3.6), squeeze=False)
+    for ax, (name, c) in zip(axes[0], curves):
+        t = np.asarray(c["temp_c"], float)
+        ax.fill_between(t, c["lo"], c["hi"], color="tab:blue", alpha=0.25, lw=0,
+                        label=f"{100 * c['level']:.0f} % band")
+        ax.plot(t, c["value"], color="tab:blue", lw=1.5, label="fitted correction")
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(f"{c['over'].replace('_', ' ')}erature [degC]")
+        ax.set_ylabel(f"{c['quantity']} [{c['unit']}]", fontsize=7)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return True

@@ -20,11 +20,11 @@ from clutch_analysis.diagnose import diagnose
 from clutch_analysis.measured import load_measured
 from clutch_plant.params import load_plant_params
 from clutch_thermal.params import load_thermal_params
-from clutch_analysis.candidates import PARAM_PATHS
 from clutch_plant.params import default_plant_path
 from clutch_thermal.params import default_path as default_thermal_path
 from clutch_analysis.diagnose import unit as channel_unit
 from clutch_fleet.fleet import expand_logs, run_fleet
+from clutch_analysis.report import correction_curve_figure
 
 __all__ = ["add_parser", "run", "write_report", "extended_yaml"]
 
@@ -119,9 +119,18 @@ def summary(res) -> str:
             continue
         lines.append(f"  {c:22s} {_fmt(v['rmse'])} {v['unit']}  noise {_fmt(v['noise_sigma'])}  "
                      f"ratio {v['ratio_to_noise']:.2f}")
+    lim = (res.detection or {}).get("candidates", {})
     if res.verdict == "no_discrepancy":
         lines.append("the nominal model explains the data within the sensor noise: no cause named")
+        if lim:
+            lines.append("detection limits (nothing above these deviations from nominal is in the data):")
+            for name, ps in lim.items():
+                lines.append(f"  {name:20s} " + ", ".join(f"{p} {_fmt(v) if v is not None else 'not observable'}"
+                                                          for p, v in ps.items()))
         return "\n".join(lines)
+    lines.append({"physics": "kind: physics (the model is wrong)", "sensor": "kind: sensor (a measured channel is "
+                  "wrong, the model is right)", "unexplained": "kind: unexplained (no candidate explains the "
+                  "residual; see the where table)"}.get(res.kind, f"kind: {res.kind}"))
     if res.causes:
         lines.append("causes (best first):")
         for c in res.causes:
@@ -179,6 +188,7 @@ def extended_yaml(nominal_text: str, node: str, values: dict[str, tuple[float, f
         # the node's section as clutch_core.config.section_key finds it (/**/node, /node or node)
         if path[0] in (f"/**/{node}", f"/{node}", node) and path[1:2] == ["ros__parameters"] and name in values:
             v, sd, unit = values[name]
+            v = [round(x, 12) for x in v] if isinstance(v, (list, tuple)) else v
             out.append(f"{' ' * indent}{key}: {v!r}   # [{unit}] fitted by clutch diagnose from {source}: "
                        f"+- {sd:.3g} (1 sigma), nominal {value_part}")
             done.add(name)
@@ -201,10 +211,9 @@ def write_report(res, outdir: Path, *, plant_path=None, thermal_path=None) -> No
     figs = _figures(res, outdir)
     ext_files = []
     if res.extended:
-        by_model: dict[str, dict] = {"plant": {}, "thermal": {}}
-        for p, (v, sd) in res.extended.items():
-            model, path, unit = PARAM_PATHS[p]
-            by_model[model][path] = (v, sd, unit)
+        # plant / thermal parameters and fitted correction-curve tables; sensor corrections are not
+        # parameters of a file (they are in diagnosis.json and report.md)
+        by_model = res.extended_values()
         for model, vals in by_model.items():
             if not vals:
                 continue
@@ -232,9 +241,20 @@ def _markdown(res, figs, ext_files) -> str:
     for w in res.where:
         L.append(f"| {w['channel']} | {w['by']} | {w['range']} | {w['n']} | {_fmt(w['rmse'])} {w['unit']} | "
                  f"{_fmt(w['bias'])} | {_fmt(w['max_abs'])} |")
+    lim = (res.detection or {}).get("candidates", {})
     if res.verdict == "no_discrepancy":
         L += ["", "The nominal model explains every channel within its sensor noise: no cause is named."]
     else:
+        L += ["", f"**Kind: {res.kind}** (physics: the model is wrong; sensor: a measured channel is; unexplained: "
+              "no candidate explains the residual, see the where table)"]
+    if lim:
+        L += ["", "### Detection limits", "", res.detection.get("meaning", ""), "",
+              "| candidate | parameter | size |", "|---|---|---|"]
+        units_ = res.detection.get("units", {})
+        for name, ps in lim.items():
+            for p, v in ps.items():
+                L.append(f"| {name} | {p} | {_fmt(v) + ' ' + units_.get(p, '') if v is not None else 'not observable'} |")
+    if res.verdict != "no_discrepancy":
         L += ["", "## Candidates (ranked)", "",
               "score = share of the above-noise held-out (leave-one-engagement-out) error removed; "
               "dBIC vs nominal; whiteness = Ljung-Box Q / lags (1 = white).", "",
@@ -246,7 +266,14 @@ def _markdown(res, figs, ext_files) -> str:
         L += ["", "## Causes", ""]
         if res.causes:
             for c in res.causes:
-                L.append(f"* **{c.name}** ({c.title})")
+                L.append(f"* **{c.name}** ({c.title}; {c.kind}, shape {c.shape})")
+                if c.interval is not None:
+                    L.append("  95 % intervals (profile likelihood / engagement jackknife): "
+                             + "; ".join(f"{p} in [{_fmt(a_)}, {_fmt(b_)}]" for p, (a_, b_) in zip(c.params, c.interval)))
+                if c.curve:
+                    L.append(f"  fitted correction ({c.curve['quantity']}, {c.curve['unit']}): "
+                             + ", ".join(f"{t:.0f} degC {_fmt(v)} [{_fmt(lo)}, {_fmt(hi)}]" for t, v, lo, hi in
+                                         zip(c.curve["temp_c"], c.curve["value"], c.curve["lo"], c.curve["hi"])))
             if res.extended:
                 L += ["", "Extended model (the selected causes fitted jointly, 1 sigma): "
                       + "; ".join(f"{p} = {_fmt(v)} +- {_fmt(sd)}" for p, (v, sd) in res.extended.items())]
@@ -313,6 +340,8 @@ def _figures(res, outdir: Path) -> list[str]:
     fig.savefig(outdir / "residual_vs_temperature.png", dpi=90)
     plt.close(fig)
     names.append("residual_vs_temperature.png")
+    if correction_curve_figure([(c.name, c.curve) for c in res.causes], outdir / "correction_curves.png"):
+        names.append("correction_curves.png")
     return names
 
 

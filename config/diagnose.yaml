@@ -31,6 +31,15 @@ diagnose_node:
       min_samples: 50         # [samples] fewer cannot hold one engagement
       lock_slip_rad_s: 2.0    # [rad/s] |slip| below this counts as locked for segmentation (about 20 rpm)
       lock_min_s: 0.3         # [s] a locked interval this long ends an engagement
+    input:                      # data as it comes (clutch_analysis/measured.py InputSettings, alignment.py)
+      jitter_tol: 0.01          # [-] periods within 1 % of the median count as uniform (logger clock resolution); beyond: resampled onto a uniform grid
+      decimate_min_ratio: 1.5   # [-] a log at least 1.5 x faster than the replay (150 Hz for 100 Hz) is low-pass filtered and decimated to the replay period
+      fir_periods: 4.0          # [-] anti-alias FIR half length 4 replay periods (81 taps at 1 kHz -> 100 Hz): gain 1.0005 / 1.004 / 0.998 at 2.7 / 9 / 30 Hz (shuffle, disc mode), 0.50 at the 50 Hz Nyquist rate, 0.13 at 60 Hz
+      max_delay_s: 0.1          # [s] channel delays searched up to 0.1 s (CAN gateways and sensor filters: a few to tens of ms)
+      min_delay_s: 0.005        # [s] delays from half a replay period (5 ms) are corrected; smaller ones are below the replay's time resolution
+      warm_start_k: 5.0         # [K] a thermocouple 5 K (17 x its 0.3 K noise) above the nominal initial temperature at the log start: the log starts warm
+      pre_heat_max_w_m2: 600000.0 # [W/m^2] pre-start flux searched up to 6e5 W/m^2 per contact pair (a heavy launch peaks near 4e5)
+      initial_temp_span_k: 150.0 # [K] initial-temperature search range: +-75 K around a warm thermocouple start, nominal to +150 K for a log without thermocouple that starts mid-engagement (a clutch after a few launches)
     replay:
       window_min_pos_m: 0.004   # [m] bearing beyond 4 mm: within 2 mm of the nominal kiss point (6 mm = 4 x 1.5 mm, plant.yaml)
       window_pre_s: 0.3         # [s] replay starts 0.3 s before slip under load (covers a 0.3 s actuator lag)
@@ -47,8 +56,11 @@ diagnose_node:
       thermal_rel_tol: 1.0e-12  # [-] keeps ~90 directions
       h_lo_w_m2k: 2.0           # [W/(m^2 K)] lowest h the thermal basis covers (still air, well below the paper's 20)
       h_hi_w_m2k: 200.0         # [W/(m^2 K)] highest h (strongly ventilated bell housing)
+      pre_heat_s: 1.0           # [s] a log that starts slipping under load: the facing was heated over 1 s before (a nuisance flux is fitted with the initial temperature; a heavy launch slips 3.4 s)
+      step_error_order: 1.0     # [-] step-halving (Richardson) estimate of the replay's time-step error, carried in the verdict budget: p = 1 is conservative (the centred-input replay converges at ~1.6 from 5 to 2.5 ms: 0.060 -> 0.020 rad/s disc speed against a 0.1 ms plant, docs/diagnose.md)
     generator:
-      sample_period_s: 0.01       # [s] 100 Hz logging = the plant control period (plant.yaml sim.control_period_s)
+      sample_period_s: 0.01       # [s] 100 Hz logging = the plant control period (plant.yaml sim.control_period_s); generate(sample_period_s=...) for 50 Hz .. 1 kHz
+      plant_substep_s: 0.0002     # [s] the rig's plant at 0.2 ms, 25 x finer than plant.yaml sim.substep_s 5 ms: step_replay takes end-of-step inputs (first order), at 0.2 ms within ~0.03 rad/s of the continuous trace (0.82 rad/s disc speed at 5 ms, 0.24 at 0.5 ms against 0.1 ms; docs/diagnose.md)
       default_recipe: "launch,heavy*3,hill_start*2,heavy"   # [-] 7 engagements; severe ones back to back pass 250 degC (nominal facing peak 592 K with the 2.5/6.8/5.1 mm plate; the earlier 8-engagement "launch,heavy*4,hill_start,heavy*2" reached 597 K with the 3/7/12 mm plate and reaches 714 K with this one)
       thermocouple_r_m: 0.0975    # [m] pressure-plate thermocouple near the mean friction radius
       thermocouple_z_m: 0.003     # [m] 3 mm below the plate friction surface (drilled blind hole)
@@ -129,6 +141,7 @@ diagnose_node:
       xtol: 0.0001                 # [-] relative step tolerance: 1e-4 of a parameter is far below its uncertainty
       stop_sigma: 0.1              # [-] a fit stops when the Gauss-Newton model puts the optimum within 0.1 standard errors (further RSS gain < 0.01 s^2)
       loeo_steps: 1                # [-] Gauss-Newton steps per left-out fold (1 = one-step approximation)
+      interval_level: 0.95         # [-] reported intervals: 95 % (profile likelihood, widened to the engagement jackknife's t interval)
       rel_step: 0.01               # [-] finite-difference step as a fraction of the parameter scale
       lb_lags: 20                  # [-] Ljung-Box lags (0.2 s at 100 Hz)
       temp_bins_c: [100.0, 200.0, 250.0, 300.0]   # [degC] facing-temperature ranges of the residual table (250: fade onset, Fig. 2)
@@ -157,3 +170,19 @@ diagnose_node:
       v_star_m_s: {lo: 0.05, hi: 5.0, scale: 0.5}                # [m/s] paper 0.5
       beta: {lo: -0.2, hi: 0.5, scale: 0.05}                     # [-] paper 0.11
       tob_lag_s: {lo: 0.0, hi: 0.3, scale: 0.03}                 # [s] up to 0.3 s bearing lag
+      fade_increment: {lo: 0.0, hi: 0.3, scale: 0.02}            # [-] drop of f(theta) per spline segment (monotone fade: >= 0); 0.3 = most of the Figure 2 plateau 0.4
+      load_increment: {lo: 0.0, hi: 0.4, scale: 0.02}            # [-] relative clamp-load loss per spline segment (monotone softening: >= 0)
+      touch_increment: {lo: -0.0005, hi: 0.0005, scale: 0.00005} # [m] kiss-point change per spline segment (either sign); +-0.5 mm, the range of touch_offset_m's bound / 1.6
+      te_bias_nm: {lo: -30.0, hi: 30.0, scale: 2.0}              # [N m] ECU torque-estimate bias: a few per cent of the 250 N m full load, bound at 12 %
+      te_gain: {lo: -0.2, hi: 0.2, scale: 0.02}                  # [-] ECU torque-estimate gain error (a few per cent in practice, bound at 20 %)
+      te_delay_s: {lo: -0.05, hi: 0.1, scale: 0.01}              # [s] engine-torque channel late (> 0) or early against the speeds: CAN message age up to 10 sample periods
+      we_scale: {lo: -0.05, hi: 0.05, scale: 0.005}              # [-] engine-speed sensor scale (tooth count / filter gain), +-5 %
+      wc_scale: {lo: -0.05, hi: 0.05, scale: 0.005}              # [-] clutch-speed sensor scale, +-5 %
+      tc_offset_k: {lo: -30.0, hi: 30.0, scale: 1.0}             # [K] thermocouple offset (cold-junction / position error)
+      tc_lag_s: {lo: 0.0, hi: 20.0, scale: 0.5}                  # [s] thermocouple lag (sheathed type-K: 0.5-5 s)
+    curves:                        # correction-curve families of the physical candidates (monotone splines over temperature)
+      segments: [3]                # [-] spline members tried per family beside the linear law; the held-out error picks the member (3 segments: saturating, knee-shifted and quadratic shapes within ~5 % of their range)
+      fade_lo_c: 150.0             # [degC] the friction curve starts at 150 degC (Figure 2 plateau, below any resin decomposition)
+      load_lo_c: 25.0              # [degC] the clamp-load curve starts at ambient (Figure 4 reference)
+      touch_lo_c: 25.0             # [degC] the kiss-point curve starts at ambient (touch_ref_temp_k)
+      min_span_k: 20.0             # [K] a family's spline is tried only when the data's hottest replayed temperature lies 20 K above its first knot

@@ -35,9 +35,9 @@ def _diagnose(path, capsys, *extra):
     return json.loads(out)
 
 
-@pytest.mark.parametrize("name", candidate_names())
+@pytest.mark.parametrize("name", candidate_names("physics"))
 def test_hidden_effect_is_named_first_and_fitted(name, tmp_path, capsys):
-    seed = 11 + candidate_names().index(name)
+    seed = 11 + candidate_names("physics").index(name)
     effects = draw_effect(name, np.random.default_rng(seed), load_generator_settings())
     path, truth = _write(tmp_path, effects, seed)
     res = _diagnose(path, capsys)
@@ -151,5 +151,9 @@ def test_replay_accuracy_budget_keeps_noise_free_nominal_data_clean(tmp_path):
     cfg = tmp_path / "diagnose_zero_accuracy.yaml"
     cfg.write_text(text[:start] + zero + text[end:])
     res0 = diagnose(data, config_path=cfg)
-    assert res0.verdict == "discrepancy"
+    # the replay's error is above the noise floor, but the step-halving estimate of its time-step
+    # error (issue #13 item 5, carried in the budget on every data set) covers it even with a zero
+    # configured accuracy
     assert res0.nominal["omega_clutch_rad_s"]["ratio_to_noise"] > 1.3
+    assert res0.nominal["omega_clutch_rad_s"]["replay_step_error"] > 0.0
+    assert res0.verdict == "no_discrepancy"

@@ -79,21 +79,51 @@ def test_parametric_thermal_equals_the_full_fe_model(params, h, scale):
     assert err < 1e-3
 
 
-def test_batch_replay_reproduces_the_plant_on_noise_free_data(params):
+def test_batch_replay_converges_to_the_fine_step_plant_and_its_step_error_is_bounded(params):
+    """The replay at the plant's 5 ms sub-step against the plant integrated at 0.1 ms (50 x finer,
+    the continuous trace within ~0.02 rad/s: the plant's end-of-step inputs are first order) on
+    noise-free data.  Inputs at the sub-step centre make the replay second order: 0.010 / 0.060
+    rad/s RMS engine / disc speed (end-of-step inputs, as the plant takes them: 0.39 / 0.82);
+    halving the step divides the disc-speed error by ~3.  The step-halving estimate
+    (``BatchReplay.step_error``, p = 1) must cover the true error of the 5 ms replay."""
     from clutch_analysis.generator import generate
     plant, thermal = params
-    data, truth = generate("launch,heavy*2", noise_scale=0.0, seed=0, torque_sensor=True)
+    data, truth = generate("launch,heavy*2", noise_scale=0.0, seed=0, torque_sensor=True, substep_s=1e-4)
     _, rs, _ = load_settings()
     rep = BatchReplay(data, plant, thermal, rs)
     out = rep.run(np.repeat(rep.theta0[None], 2, axis=0))
+    fine = rep.run(rep.theta0[None], nsub=2 * rep.nsub)
+    est = rep.step_error(rep.theta0, {k: v[:1] for k, v in out.items()})
     mask = rep.compared_mask()
     assert mask.sum() > 500
-    for ch, tol in (("omega_engine_rad_s", 0.01), ("omega_clutch_rad_s", 0.05), ("clutch_torque_nm", 0.05)):
+    # tolerances: 1/10 (engine) and 1/2.5 (disc) of the generator's 0.15 rad/s speed noise (RMS);
+    # clutch torque: 99 % of the samples within 0.1 N m (0.05 % of a heavy-launch torque) - the
+    # lock-up sample itself is off by up to 13 N m (the lock instant falls on a 5 ms sub-step)
+    for ch, tol in (("omega_engine_rad_s", 0.015), ("omega_clutch_rad_s", 0.06), ("clutch_torque_nm", 0.1)):
         meas = np.interp(rep.t_grid, data.t_s, data.channels[ch])
-        err = np.abs(out[ch][0][mask] - meas[mask])
-        # RMS over the windows: the plant's own arithmetic, differences only where a lock-up
-        # falls on the neighbouring sub-step (a single sample)
-        assert np.sqrt(np.mean(err ** 2)) < tol, ch
+        err = np.sqrt(np.mean((out[ch][0][mask] - meas[mask]) ** 2))
+        if ch == "clutch_torque_nm":
+            assert np.percentile(np.abs(out[ch][0][mask] - meas[mask]), 99) < tol
+            continue
+        err_fine = np.sqrt(np.mean((fine[ch][0][mask] - meas[mask]) ** 2))
+        e_est = np.sqrt(np.mean(est[ch][mask] ** 2))
+        assert err < tol, (ch, err)
+        assert err_fine < 0.6 * err, (ch, err, err_fine)       # converging (order > 0.7)
+        assert e_est >= 0.8 * err, (ch, e_est, err)            # the estimate covers the error
     np.testing.assert_array_equal(out["omega_engine_rad_s"][0], out["omega_engine_rad_s"][1])
     facing = np.interp(rep.t_grid, data.t_s, truth["facing_temp_k"])
     assert np.max(np.abs(out["facing_temp_k"][0] - facing)) < 0.05
+
+
+def test_initial_temperature_of_a_batch_row_is_the_uniform_start_field(params):
+    plant, thermal = params
+    _, rs, _ = load_settings()
+    radii = FacingRadii(plant.clutch.r_inner_m, plant.clutch.r_outer_m)
+    pt = ParametricThermal(thermal, radii, 0.01, [(0.0975, 0.003)], (rs.h_lo_w_m2k, rs.h_hi_w_m2k),
+                           rs.thermal_shifts_rad_s, rs.thermal_rel_tol)
+    tb = pt.batch(np.full(2, thermal.convection_w_m2k), np.ones(2), np.array([thermal.initial_temp_k, 400.0]))
+    out = tb.outputs()
+    # a uniform field: every output (interface, cushion, probe) at the start temperature (projection
+    # error of the basis, < 1e-5 K per K of the field)
+    np.testing.assert_allclose(out[0], thermal.initial_temp_k, atol=1e-6)
+    np.testing.assert_allclose(out[1], 400.0, atol=(400.0 - thermal.ambient_temp_k) * 1e-5)

@@ -38,7 +38,10 @@ def test_grade_windows_start_without_ringing(replay):
         if not rep._compared(a) or rep.grade[a] <= 0.0:
             continue
         n_grade += 1
-        err = out["omega_clutch_rad_s"][0, a:b] - rep.wc_meas[a:b]
+        # the start transient: the first 0.3 s (the lock-up sample later in the window is off by up
+        # to ~1 rad/s on data of a 0.2 ms plant: the lock instant falls on a 5 ms sub-step)
+        e_ = min(b, a + 30)
+        err = out["omega_clutch_rad_s"][0, a:e_] - rep.wc_meas[a:e_]
         assert np.max(np.abs(err)) < bound, (a, np.max(np.abs(err)))
     assert n_grade == 3
 
@@ -51,3 +54,25 @@ def test_start_fit_does_not_cross_the_engagement_start(replay):
     wc_a, acc = rep._start_fit(rep.wc_meas, a - 1)
     assert abs(wc_a - rep.wc_meas[a - 1]) < 0.025
     assert acc < -30.0   # rolling back: the disc decelerates at about -40 rad/s^2
+
+
+def test_a_log_that_starts_mid_engagement_starts_from_the_measured_state():
+    """A null log cut 1.3 s into the second heavy launch (clutch slipping under load, facing at
+    421 K, plate thermocouple at 389 K): the first window starts at the first sample from the
+    measured speeds, bearing position and lock state; its speeds are not compared (the start field
+    is unknown), and the start field is fitted as a nuisance (a uniform temperature plus a
+    pre-start flux): its facing starts within 20 K of the truth (a uniform field alone: 47 K
+    low)."""
+    from clutch_analysis.diagnose_compare import Comparison, fit_initial_temperature
+    from clutch_analysis.measured import load_input_settings
+    data, truth = generate("heavy*2,hill_start", noise_scale=0.0, seed=0, start_s=7.5)
+    ds, rs, _ = load_settings()
+    rep = BatchReplay(data, load_plant_params(), load_thermal_params(), rs)
+    assert rep.starts_mid_engagement
+    a, b = rep.windows[0]
+    assert a == 0 and not rep._compared(a) and any(rep._compared(w[0]) for w in rep.windows[1:])
+    comp = Comparison(data, rep, ds)
+    fit = fit_initial_temperature(rep, comp, load_input_settings())
+    assert fit["pre_heat_w_m2"] > 0.0 and any("mid-engagement" in n for n in fit["notes"])
+    out = rep.run(rep.theta0[None], want_virtual=True)
+    assert abs(out["facing_temp_k"][0, 0] - truth["facing_temp_k"][0]) < 20.0

@@ -91,3 +91,65 @@ def test_information_criteria_match_the_gaussian_formulas():
     aic, bic = information_criteria(50.0, 100, 2)
     assert aic == pytest.approx(100 * np.log(0.5) + 4, rel=1e-12)
     assert bic == pytest.approx(100 * np.log(0.5) + 2 * np.log(100), rel=1e-12)
+
+
+# ---------------------------------------------------------------- detection limits, intervals
+
+def test_detection_size_is_where_the_channel_mean_square_crosses_its_limit():
+    from clutch_analysis.diagnose_stats import detection_size
+    rng = np.random.default_rng(4)
+    n = 4000
+    chan = np.repeat([0, 1], n // 2)
+    j = np.concatenate([np.full(n // 2, 0.5), np.zeros(n // 2)])   # the effect shows on channel 0 only
+    base = np.array([1.0, 1.0])
+    limit = np.array([1.69, 1.69])                                   # 1.3^2: the verdict threshold
+    d = detection_size(j, chan, base, limit)
+    # closed form: 1 + d^2 0.25 = 1.69
+    assert d == pytest.approx(np.sqrt(0.69 / 0.25), rel=1e-12)
+    # on noise: an effect of 2 d crosses the limit, 0.3 d does not (n = 2000 per channel: the mean
+    # square of unit noise is 1 +- 0.03)
+    for k, expect in ((2.0, True), (0.3, False)):
+        r = rng.normal(size=n) + k * d * j
+        ms0 = np.mean(r[chan == 0] ** 2)
+        assert bool(ms0 > 1.69) is expect
+    assert detection_size(np.zeros(n), chan, base, limit) == np.inf
+
+
+def test_profile_interval_of_a_linear_model_is_the_exact_chi2_interval():
+    from clutch_analysis.diagnose_fit import profile_intervals
+    rng = np.random.default_rng(2)
+    t = np.linspace(0.0, 1.0, 300)
+    A = np.column_stack([np.ones_like(t), t])
+    y = A @ np.array([1.0, -2.0]) + rng.normal(0, 0.1, t.size)
+
+    def resid(X):
+        return (X @ A.T - y[None]) / 0.1
+    fit = fit_bounded(resid, [0.0, 0.0], [-10, -10], [10, 10], [1, 1])
+    iv = profile_intervals(resid, fit, [-10, -10], [10, 10], [1, 1], level=0.95)
+    # linear model: profile = the Wald interval x +- sqrt(chi2_1(0.95)) s sqrt(diag (J^T J)^-1)
+    half = np.sqrt(3.841458820694124) * fit.std
+    np.testing.assert_allclose(iv[:, 0], fit.x - half, rtol=0, atol=0.02 * half.max())
+    np.testing.assert_allclose(iv[:, 1], fit.x + half, rtol=0, atol=0.02 * half.max())
+
+
+def test_profile_interval_is_asymmetric_where_the_model_is_nonlinear():
+    from clutch_analysis.diagnose_fit import profile_intervals
+    t = np.linspace(0, 5, 40)
+    y = _expo(np.array([[2.0, 1.3]]), t)[0] + np.random.default_rng(0).normal(0, 0.3, t.size)
+
+    def resid(X):
+        return (_expo(X, t) - y[None]) / 0.3
+    fit = fit_bounded(resid, [1.0, 1.0], [0.1, 0.1], [10, 10], [1, 1])
+    iv = profile_intervals(resid, fit, [0.1, 0.1], [10, 10], [1, 1])
+    up, down = iv[1, 1] - fit.x[1], fit.x[1] - iv[1, 0]
+    assert up > 1.05 * down          # a decay time is better bounded from below than from above
+    assert iv[1, 0] < fit.x[1] < iv[1, 1]
+
+
+def test_jackknife_std_of_group_means_is_the_standard_error():
+    from clutch_analysis.diagnose_stats import jackknife_std
+    rng = np.random.default_rng(7)
+    g = rng.normal(3.0, 2.0, 12)
+    # delete-one means: the jackknife reproduces the classical s / sqrt(G) exactly for the mean
+    folds = np.array([(g.sum() - gi) / (g.size - 1) for gi in g])[:, None]
+    assert jackknife_std(folds)[0] == pytest.approx(np.std(g, ddof=1) / np.sqrt(g.size), rel=1e-12)
