@@ -191,6 +191,8 @@ def add_independent_arguments(ap) -> None:
     ap.add_argument("-j", "--workers", type=int, default=1,
                     help="parallel cases on a Dask LocalCluster (clutch_fleet.tasks.dask_client); 1 = sequential")
     ap.add_argument("--keep", default=None, help="also keep the generated CSV logs in this directory")
+    ap.add_argument("--from-json", default=None,
+                    help="print the summary of the raw results of an earlier run (its --json file) instead of running")
 
 
 def case_plan(n: int, seed: int, quick: bool) -> list[dict]:
@@ -267,9 +269,10 @@ def run_case(spec: dict, keep_dir: str | None = None) -> dict:
     named = [c["name"] for c in j["causes"]]
     return {"spec": spec, "truth": truth, "condition": spec.get("condition", ""), "verdict": j["verdict"],
             "named": named, "first": named[0] if named else None, "causes": j["causes"], "extended": j["extended"],
+            "kind": j["kind"], "candidates": j["candidates"], "where": j["where"],
             "detection_limits": j.get("detection_limits"), "n_samples": data.n, "rate_hz": spec["rate_hz"],
             "t_gen_s": t_gen, "t_diag_s": t_diag, "t_replay_s": t_rep,
-            "ratio": {c: round(v["ratio_to_budget"], 2) for c, v in j["nominal"].items() if isinstance(v, dict)}}
+            "ratio": {c: round(v["ratio_to_budget"], 2) for c, v in j["nominal"].items() if not c.startswith("_")}}
 
 
 def _interval_hit(row) -> bool | None:
@@ -286,11 +289,30 @@ def _interval_hit(row) -> bool | None:
     return False
 
 
+def above_detection_limit(row) -> bool:
+    """An effect above what the data set reveals, by the criterion of the diagnosis's own detection
+    limits (``_detection_limits``, basis 'bic'): the verdict is 'discrepancy' and the true
+    mechanism's own candidate (its best family member) improves the BIC by at least
+    ``min_delta_bic``.  Independent of the ranking that "right cause first" scores."""
+    if row.get("verdict") != "discrepancy" or "candidates" not in row:
+        return False
+    ds, _, _ = load_settings()
+    mech = row["truth"]["mechanism"]
+    return any(c["name"] == mech and c["delta_bic"] <= -ds.min_delta_bic for c in row["candidates"])
+
+
 def _pct(k, n):
     return f"{k}/{n} ({100.0 * k / n:.0f} %)" if n else "0/0"
 
 
 def bench_independent(args) -> int:
+    if args.from_json:
+        rows = json.loads(Path(args.from_json).read_text())
+        print(f"independent launch simulator: {len(rows)} cases read from {args.from_json}")
+        for r in rows:
+            _print_row(r)
+        summarize([r for r in rows if "error" not in r])
+        return 0
     plan = case_plan(args.cases, args.seed, args.quick)
     print(f"independent launch simulator: {len(plan)} cases, seed {args.seed}, "
           f"{'Dask LocalCluster with %d workers' % args.workers if args.workers > 1 else 'sequential'}")
@@ -336,6 +358,10 @@ def summarize(rows) -> None:
     print(f"  over all effects        {_pct(len(right), len(eff))}")
     print(f"  over flagged effects    {_pct(sum(r in right for r in flagged), len(flagged))}  "
           f"(verdict discrepancy; {'Diagnosis reports detection limits' if has_limits else 'Diagnosis reports no detection limit yet: no above-the-limit subset'})")
+    above = [r for r in eff if above_detection_limit(r)]
+    if all("candidates" in r for r in eff):
+        print(f"  above the detection limit {_pct(sum(r in right for r in above), len(above))}  (the true mechanism's "
+              f"own fit improves the BIC by >= min_delta_bic: the criterion of the reported limit; issue #13: >= 90 %)")
     for sc in ("large", "medium", "small"):
         sub = [r for r in eff if r["truth"].get("size_class") == sc]
         if sub:

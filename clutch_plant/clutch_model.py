@@ -77,21 +77,19 @@ def curve_value(temp_k: float, knots, values) -> float:
 
 def curve_value_array(temp_k, knots, values):
     """Array form of :func:`curve_value`: ``values`` (K,) or (..., K) (one curve per leading index,
-    e.g. (B, K) per batch row or (B, 1, K) against states (n,)), broadcast against ``temp_k``."""
+    e.g. (B, K) per batch row or (B, 1, K) against states (n,)), broadcast against ``temp_k``.
+
+    The piecewise-linear curve is linear in its knot values, ``sum_k values_k hat_k(temp)``, with
+    the hat functions from ``np.interp`` (end values held): a handful of C calls, where gathering
+    the two neighbours of every point per row costs several times more (the diagnosis replay
+    evaluates three curves per control period and batch)."""
     knots = np.asarray(knots, float)
     values = np.asarray(values, float)
     if values.ndim == 1:
         return np.interp(temp_k, knots, values)
     t = np.asarray(temp_k, float)
-    lead = np.broadcast_shapes(t.shape, values.shape[:-1])
-    t = np.broadcast_to(t, lead)
-    values = np.broadcast_to(values, lead + values.shape[-1:])
-    i = np.clip(np.searchsorted(knots, t, side="right"), 1, knots.size - 1)
-    t0, t1 = knots[i - 1], knots[i]
-    v0 = np.take_along_axis(values, (i - 1)[..., None], -1)[..., 0]
-    v1 = np.take_along_axis(values, i[..., None], -1)[..., 0]
-    w = np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
-    return v0 + (v1 - v0) * w
+    hats = np.stack([np.interp(t, knots, e) for e in np.eye(knots.size)], axis=-1)
+    return np.sum(hats * values, axis=-1)
 
 
 class ClutchModel:

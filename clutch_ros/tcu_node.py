@@ -231,7 +231,10 @@ class TcuNode(ManagedNode):
     def on_period(self) -> None:
         if not self._open_gate():
             return
-        self.sup.on_period(self.sub_est.get_publisher_count(), self.pub_cmd.get_subscription_count())
+        step_now = None
+        if self.step_clock.known:           # the step whose nominal time the clock has reached
+            step_now = self.step_clock.step_ns(self.get_clock().now().nanoseconds) // self.dt_ns
+        self.sup.on_period(self.sub_est.get_publisher_count(), self.pub_cmd.get_subscription_count(), step_now)
         self._report_inputs()
 
 

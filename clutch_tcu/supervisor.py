@@ -234,15 +234,21 @@ class TcuSupervisor:
                 and now_s - self.last_meas_wall > self.g.lockstep_watchdog_s):
             self._enter_safe(self.last_k + 1, f"{now_s - self.last_meas_wall:.2f} s wall")
 
-    def on_period(self, estimate_writers: int, command_readers: int) -> None:
-        """Real time: one tick per control period; stale measurements -> safe state."""
+    def on_period(self, estimate_writers: int, command_readers: int, step_now: int | None = None) -> None:
+        """Real time: one tick per control period; stale measurements -> safe state.
+
+        ``step_now``: the step whose nominal time the node's clock has reached (``(now - t0) //
+        dt``).  The tick's phase is not the plant's, so ``last_k + n`` can lie up to one period
+        in the future; the safe command is stamped no later than ``step_now`` (never ahead of
+        the clock), and after ``last_k``."""
         self._watch_matches(estimate_writers, command_readers)
         if self.last_meas is None or self.finished:
             return
         self.periods_without_meas += 1
         n = self.periods_without_meas
         if n >= self.g.stale_measurement_periods:
-            self._enter_safe(self.last_k + n, f"{n} control periods", periods=n)
+            k = self.last_k + n if step_now is None else max(min(self.last_k + n, step_now), self.last_k + 1)
+            self._enter_safe(k, f"{n} control periods", periods=n)
 
     # -- decisions -------------------------------------------------------------------------
     def estimate_for(self, k: int) -> ClutchTemps | None:

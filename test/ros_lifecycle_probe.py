@@ -40,9 +40,9 @@ def main(out_path: str, composed: bool = False) -> int:
     def on_meas(m):
         meas.append((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, time.monotonic()))
 
-    # (composed: the graph steps faster than this Python executor takes under load; a deeper
-    # reader history keeps every step)
-    volatile = QoSProfile(depth=1000 if composed else 10, reliability=ReliabilityPolicy.RELIABLE,
+    # (a lockstep graph steps faster than this Python executor takes under load: a reader
+    # history as deep as the graph's qos_depth keeps every step)
+    volatile = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
     node.create_subscription(JointState, "measurements", on_meas, volatile)
     foreign_pub = node.create_publisher(JointState, "commands", volatile)

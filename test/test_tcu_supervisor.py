@@ -207,6 +207,26 @@ def test_realtime_stale_measurements_command_the_safe_state_every_period():
     assert not sup.core.safe and sup.periods_without_meas == 0
 
 
+def test_realtime_safe_command_is_never_stamped_ahead_of_the_tcu_clock():
+    # the TCU's period tick is not in phase with the plant's deadlines: after n ticks the clock
+    # may not yet have reached step last_k + n; the safe command takes the clock's step then
+    sup, ctrl, out, g = make(realtime=True)
+    sup.on_estimate(0, EST)
+    sup.on_measurement(0, meas(0), 0.0)
+    n = g.stale_measurement_periods
+    for i in range(1, n):
+        sup.on_period(1, 2, step_now=i - 1)
+    sup.on_period(1, 2, step_now=n - 1)
+    sup.on_period(1, 2, step_now=n + 1)
+    safe = commands(out)[1:]
+    assert [c.k for c in safe] == [n - 1, n + 1]
+    sup2, _, out2, _ = make(realtime=True)
+    sup2.on_measurement(0, meas(0), 0.0)
+    for _ in range(n):
+        sup2.on_period(1, 2, step_now=0)          # a clock behind the last measurement: still after it
+    assert [c.k for c in commands(out2)[1:]] == [1]
+
+
 def test_lockstep_watchdog_commands_the_safe_state_once_the_plant_is_silent():
     sup, ctrl, out, g = make()
     sup.on_estimate(0, EST)
