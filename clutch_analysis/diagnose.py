@@ -159,6 +159,7 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
     r_nom = comp.residuals(sim_nom)[0]
     ms_nom = comp.per_channel_ms(r_nom)
     comp.add_step_error(replay.step_error(theta0, sim_nom))     # time-step error in the budget (issue #13 item 5)
+    comp.add_step_error(replay.thermal_error(theta0, sim_nom), "thermal_error")   # and the temperatures' error
     m = comp.m
     rss_nom = float(r_nom @ r_nom)
     aic_nom, bic_nom = information_criteria(rss_nom, m, 0)
@@ -170,6 +171,7 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
     nominal = {c: {"unit": unit(c), "rmse": float(np.sqrt(ms_nom[i]) * comp.sigma[c]),
                    "noise_sigma": float(comp.sigma[c]), "ratio_to_noise": float(ratio[i]),
                    "replay_accuracy": comp.accuracy[c], "replay_step_error": comp.step_error[c],
+                   "replay_thermal_error": comp.thermal_error[c],
                    "ratio_to_budget": float(ratio_budget[i]),
                    "n": int(np.sum(comp.chan_of == i))}
                for i, c in enumerate(comp.channels)}

@@ -64,23 +64,27 @@ class Comparison:
             else:
                 self.idx[c] = replay.thermo_idx[replay.on_sample[replay.thermo_idx]]
         self.step_error = {c: 0.0 for c in self.channels}
+        self.thermal_error = {c: 0.0 for c in self.channels}
         self.chan_of = np.concatenate([np.full(self.idx[c].size, i) for i, c in enumerate(self.channels)])
         self.t_idx = np.concatenate([self.idx[c] for c in self.channels])
         self.group = replay.engagement[self.t_idx]
         self.m = self.t_idx.size
 
-    def add_step_error(self, err: dict[str, np.ndarray]) -> None:
-        """Carry the replay's estimated time-step error in the verdict budget.
+    def add_step_error(self, err: dict[str, np.ndarray], kind: str = "step_error") -> None:
+        """Carry an estimated error of the replay in the verdict budget.
 
-        ``err``: per channel the step-halving estimate of the replay's error on the grid
-        (:meth:`clutch_analysis.candidates.BatchReplay.step_error`); its RMS over the compared
-        samples joins the replay accuracy in quadrature, ``accuracy = sqrt(a_config^2 + e_dt^2)``.
+        ``err``: per channel the replay's error on the grid: ``kind`` 'step_error', the
+        step-halving estimate (:meth:`clutch_analysis.candidates.BatchReplay.step_error`), or
+        'thermal_error', the effect of the thermal model's temperature error
+        (:meth:`~clutch_analysis.candidates.BatchReplay.thermal_error`); its RMS over the compared
+        samples joins the replay accuracy in quadrature, ``accuracy = sqrt(a_config^2 + e_dt^2 + e_T^2)``.
         """
+        store = getattr(self, kind)
         for c in self.channels:
             e = np.asarray(err[c])[self.idx[c]]
             e = e[np.isfinite(e)]
-            self.step_error[c] = float(np.sqrt(np.mean(e ** 2))) if e.size else 0.0
-            self.accuracy[c] = float(np.hypot(self.accuracy[c], self.step_error[c]))
+            store[c] = float(np.sqrt(np.mean(e ** 2))) if e.size else 0.0
+            self.accuracy[c] = float(np.hypot(self.accuracy[c], store[c]))
 
     def residuals(self, sim: dict[str, np.ndarray]) -> np.ndarray:
         parts = [(sim[c][:, self.idx[c]] - self.y[c][None, self.idx[c]]) / self.sigma[c] for c in self.channels]

@@ -57,6 +57,7 @@ diagnose_node:
       h_lo_w_m2k: 2.0           # [W/(m^2 K)] lowest h the thermal basis covers (still air, well below the paper's 20)
       h_hi_w_m2k: 200.0         # [W/(m^2 K)] highest h (strongly ventilated bell housing)
       pre_heat_s: 1.0           # [s] a log that starts slipping under load: the facing was heated over 1 s before (a nuisance flux is fitted with the initial temperature; a heavy launch slips 3.4 s)
+      thermal_temp_error_k: 0.15 # [K] RMS error of the replayed facing / cushion temperatures the clutch torque sees, its effect on the outputs carried in the verdict budget: the independent finite-volume model of the same section (clutch_analysis/independent.py) differs from the replay by 0.14 K RMS at the facing over a 7-engagement log to 592 K (the FE mesh: < 0.5 K at the peak, docs/thermal.md); 0.5 K would give ~1 rad/s on the disc speed, mostly lock-up instants moved (docs/diagnose.md)
       step_error_order: 1.0     # [-] step-halving (Richardson) estimate of the replay's time-step error, carried in the verdict budget: p = 1 is conservative (the centred-input replay converges at ~1.6 from 5 to 2.5 ms: 0.060 -> 0.020 rad/s disc speed against a 0.1 ms plant, docs/diagnose.md)
     generator:
       sample_period_s: 0.01       # [s] 100 Hz logging = the plant control period (plant.yaml sim.control_period_s); generate(sample_period_s=...) for 50 Hz .. 1 kHz
