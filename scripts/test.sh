@@ -13,11 +13,14 @@ export HOME="${HOME:-$PWD}" ROS_LOG_DIR="${ROS_LOG_DIR:-$PWD/.ros_log}"
 workers=$(.venv/bin/python -c "import os; print(max(1, len(os.sched_getaffinity(0))))")
 rc=0
 # CLUTCH_LONG_TESTS=1 adds a third pass: the `long` diagnosis checks (interval coverage over 20
-# generated cases, mechanism families, logs of the independent simulator), minutes each
+# generated cases, mechanism families, logs of the independent simulator, two hidden effects at
+# once, the example log through the fleet layer), minutes each
 passes=("not ros and not long" "ros")
 [ "${CLUTCH_LONG_TESTS:-0}" = "1" ] && passes+=("long and not ros")
 for pass in "${passes[@]}"; do
-  if [ "$pass" = "ros" ]; then par=(); else par=(-n "$workers"); fi
+  # worksteal: a worker that runs out of tests takes queued ones from the other (the diagnosis
+  # tests take 10-120 s each and would otherwise leave one worker idle at the end)
+  if [ "$pass" = "ros" ]; then par=(); else par=(-n "$workers" --dist worksteal); fi
   .venv/bin/python -m pytest -q -p no:cacheprovider "${par[@]}" -m "$pass" test "$@"
   r=$?
   if [ "$r" -eq 5 ]; then echo "pytest: no test selected in the '$pass' pass"; r=0; fi

@@ -64,6 +64,7 @@ def test_nominal_data_gives_no_discrepancy_and_no_cause(tmp_path, capsys):
             assert v["ratio_to_noise"] < 1.3, ch
 
 
+@pytest.mark.long          # ~2 min: the joint fit along a narrow valley (CLUTCH_LONG_TESTS=1)
 def test_two_hidden_effects_are_both_ranked_on_top_and_fitted_jointly(tmp_path, capsys):
     # actuator lag 0.078 s + fade 0.0022 1/K: each alone leaves the replay at the nominal error,
     # the first cause's single fit over-attributes (fade 0.0070) and the joint optimum lies at

@@ -44,6 +44,7 @@ def test_a_missing_log_is_one_line_exit_2_nothing_written(tmp_path, capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.long          # ~80 s: a whole diagnosis through the fleet layer (CLUTCH_LONG_TESTS=1)
 def test_the_example_log_in_fleet_mode_matches_the_single_log_verdict(tmp_path, capsys):
     a = tmp_path / "a.csv"
     shutil.copy(REPO / "examples" / "measured" / "launches.csv", a)
