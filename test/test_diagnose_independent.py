@@ -2,7 +2,7 @@
 
 The logs come from ``clutch_analysis/independent.py``, which shares no code with the replay (the
 ``independent`` contract of ``.importlinter``), written to CSV and read back as a user would.
-Expectations that today's diagnosis does not meet are ``xfail(strict=True)`` citing issue #13:
+Expectations that the diagnosis does not meet would be ``xfail(strict=True)`` citing issue #13:
 when the diagnosis learns them the test passes, the strict xfail turns it into a failure, and
 the mark is to be removed.  Select with ``-m independent``; the bench with the figures is
 ``bench/bench_diagnose.py``.
@@ -71,10 +71,14 @@ def test_large_torque_bias_is_flagged(bias):
     assert res.verdict == "discrepancy"
 
 
-@pytest.mark.xfail(strict=True, reason="issue #13 item 2: no sensor candidates yet (a torque bias is not named "
-                                       "as a sensor fault)")
-def test_large_torque_bias_is_named_as_a_sensor_fault(bias):
+def test_large_torque_bias_is_named_as_a_sensor_fault_with_its_size(bias):
     res, _ = bias
-    assert res.causes, "no cause named"
-    name = res.causes[0].name
-    assert "torque" in name and "bias" in name, name
+    assert res.kind == "sensor", (res.kind, [c.name for c in res.causes])
+    first = res.causes[0]
+    assert first.name == "torque_estimate", [c.name for c in res.causes]
+    # the estimate reads 8 N m high: the replay's correction (1 + te_gain) T + te_bias_nm - T of
+    # the measured torque is -8 N m over the launch torques (bias and gain are fitted together)
+    p = dict(zip(first.params, first.x))
+    for torque_nm in (50.0, 150.0):
+        corr = p["te_gain"] * torque_nm + p["te_bias_nm"]
+        assert corr == pytest.approx(-8.0, abs=2.0), (torque_nm, p)
