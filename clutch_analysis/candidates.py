@@ -456,9 +456,10 @@ class ReplaySettings:
     step_error_order: float = param("-", "order p of the replay's time integration assumed by the step-halving "
                                     "error estimate (Richardson: error of the coarse replay = difference / (1 - "
                                     "2^-p))", 0.5, 4.0)
-    thermal_temp_error_k: float = param("K", "uncertainty of the replayed facing and cushion-side temperatures "
-                                        "that the clutch torque sees (the thermal model's discretisation); its "
-                                        "effect on the outputs is carried in the verdict budget", 0.0, 20.0)
+    facing_temp_error_k: float = param("K", "uncertainty of the replayed facing (interface) temperature that the "
+                                       "clutch torque sees (the thermal model's discretisation); its effect on the "
+                                       "outputs is carried in the verdict budget", 0.0, 20.0)
+    cushion_temp_error_k: float = param("K", "the same for the cushion-side temperature", 0.0, 20.0)
 
 
 _THERMAL_CACHE: dict = {}
@@ -730,7 +731,7 @@ class BatchReplay:
         return m & self.on_sample
 
     # ------------------------------------------------------------------ run
-    _temp_offset_k = 0.0    # added to the temperatures the clutch torque sees (thermal_error)
+    _temp_offset_k = (0.0, 0.0)   # (facing, cushion) added to the temperatures the torque sees (thermal_error)
 
     def run(self, Theta: np.ndarray, want_virtual: bool = False, nsub: int | None = None,
             initial_temp_k=None, pre_heat_w_m2=None) -> dict[str, np.ndarray]:
@@ -865,25 +866,27 @@ class BatchReplay:
         return {c: k * (coarse[c][0] - fine[c][0]) for c in fine if c in coarse}
 
     def thermal_error(self, theta: np.ndarray, sim: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
-        """Effect on the outputs of an error ``replay.thermal_temp_error_k`` in the temperatures the
-        clutch torque sees (facing and cushion side alike), for parameter row ``theta`` (P,), per
-        channel (n,).
+        """Effect on the outputs of an error in the temperatures the clutch torque sees, for
+        parameter row ``theta`` (P,), per channel (n,): the facing temperature raised by
+        ``replay.facing_temp_error_k`` and, separately, the cushion side by
+        ``replay.cushion_temp_error_k`` (one batch of two rows), the two changes in quadrature.
 
         The replay's thermal model (FE + Krylov basis) is converged to a fraction of a kelvin
-        (docs/thermal.md), and two independent discretisations of the same section agree to that
-        order; above 250 degC the friction falls by 0.002 per K (paper Figure 2), and the weak
-        output observer turns a clutch-torque error of 0.1 N m into ~0.25 rad/s of speed: a
-        sub-kelvin temperature difference shows in the speeds at the noise level.  ``sim``: the
-        replay of ``theta`` if already run.
+        (docs/thermal.md), and an independent discretisation of the same section agrees to that
+        order; above 250 degC the friction falls by 0.002 per K (paper Figure 2), the weak output
+        observer turns a clutch-torque error of 0.1 N m into ~0.25 rad/s of engine speed, and the
+        disc speed integrates it over the slip: a sub-kelvin temperature difference shows in the
+        speeds at the noise level.  ``sim``: the replay of ``theta`` if already run.
         """
         theta = np.asarray(theta, float)[None]
         base = sim if sim is not None else self.run(theta)
-        self._temp_offset_k = float(self.s.thermal_temp_error_k)
+        self._temp_offset_k = (np.array([self.s.facing_temp_error_k, 0.0]),
+                               np.array([0.0, self.s.cushion_temp_error_k]))
         try:
-            hot = self.run(theta)
+            hot = self.run(np.repeat(theta, 2, axis=0))
         finally:
-            self._temp_offset_k = 0.0
-        return {c: hot[c][0] - base[c][0] for c in hot if c in base}
+            self._temp_offset_k = (0.0, 0.0)
+        return {c: np.hypot(hot[c][0] - base[c][0], hot[c][1] - base[c][0]) for c in hot if c in base}
 
     # ------------------------------------------------------------------ sensor corrections
     def _sensor_inputs(self, col, B) -> dict:
@@ -952,7 +955,7 @@ class BatchReplay:
             # clutch open (disc at -40 rad/s^2) twists the shafts by ~1e-3 rad; an untwisted
             # start rang at 0.36 rad/s on the disc speed.
             temps0 = tb.outputs()
-            cap0, _, _ = cl.fast(y, cl.prep(temps0[:, 1] + self._temp_offset_k, temps0[:, 0] + self._temp_offset_k),
+            cap0, _, _ = cl.fast(y, cl.prep(temps0[:, 1] + self._temp_offset_k[1], temps0[:, 0] + self._temp_offset_k[0]),
                                  np.abs(we - wc))
             tf0 = np.where(we - wc > 0.0, 1.0, -1.0) * cap0
             theta = i0 * (tf0 - j1 * acc_c * kc) / k
@@ -985,7 +988,7 @@ class BatchReplay:
                     locked = np.full(B, False)
                     we = self.we_s[jm] * ke
             temps = tb.outputs()
-            prep = cl.prep(temps[:, 1] + self._temp_offset_k, temps[:, 0] + self._temp_offset_k)
+            prep = cl.prep(temps[:, 1] + self._temp_offset_k[1], temps[:, 0] + self._temp_offset_k[0])
             i = self.ratio[jidx]
             j2 = self.mass[jidx] * r * r + v.wheel_inertia_kg_m2
             veh = self._vehicle(self.mass[jidx])
