@@ -732,6 +732,7 @@ class BatchReplay:
 
     # ------------------------------------------------------------------ run
     _temp_offset_k = (0.0, 0.0)   # (facing, cushion) added to the temperatures the torque sees (thermal_error)
+    _input_chord = False          # a slow log's inputs as chords between the samples (input_error)
 
     def run(self, Theta: np.ndarray, want_virtual: bool = False, nsub: int | None = None,
             initial_temp_k=None, pre_heat_w_m2=None) -> dict[str, np.ndarray]:
@@ -814,7 +815,7 @@ class BatchReplay:
         inputs at the rate it came (``data.inputs_hr``): the sub-step takes their mean over the
         sub-step.  A 1 kHz driver moves the inputs inside a 10 ms period, and the chord between
         two 100 Hz samples missed it by 0.43 rad/s RMS disc speed on noise-free null data."""
-        m = self._sub_cache.get(nsub)
+        m = self._sub_cache.get((nsub, self._input_chord))
         if m is None:
             tg = self.t_grid
             jp = np.maximum(np.arange(self.n) - 1, 0)
@@ -835,7 +836,7 @@ class BatchReplay:
                     mean = np.diff(Fe, axis=1) / width
                     m.append(np.where(np.diff(edges, axis=1) > 0.0, mean, np.interp(times, t_in, x)))
                 m = tuple(m)
-            elif self.log_period_s > 1.01 * self.dt:
+            elif self.log_period_s > 1.01 * self.dt and not self._input_chord:
                 # a log slower than the replay (50 Hz): the inputs move inside a sample interval;
                 # the chord between two 20 ms samples missed them by 0.69 rad/s RMS disc speed on
                 # null data, a monotone cubic (PCHIP, no overshoot at the kinks of a ramp) does not
@@ -847,7 +848,7 @@ class BatchReplay:
                           for x, g in zip(m, (self.y_meas, self.te_meas)))
             else:
                 m = (np.interp(times, tg, self.y_meas), np.interp(times, tg, self.te_meas))
-            self._sub_cache[nsub] = m
+            self._sub_cache[(nsub, self._input_chord)] = m
         return m
 
     def step_error(self, theta: np.ndarray, sim_h: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
@@ -887,6 +888,29 @@ class BatchReplay:
         finally:
             self._temp_offset_k = (0.0, 0.0)
         return {c: np.hypot(hot[c][0] - base[c][0], hot[c][1] - base[c][0]) for c in hot if c in base}
+
+    def input_error(self, theta: np.ndarray, sim: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray] | None:
+        """Effect on the outputs of where the inputs run between the samples of a log slower than
+        the replay (50 Hz for a 100 Hz replay; None for any other log), for parameter row
+        ``theta`` (P,), per channel (n,).
+
+        The bearing and the engine torque move inside a 20 ms sample interval (the bite of an
+        engagement falls between two samples); the replay takes a monotone cubic through the
+        samples (:meth:`_inputs_at_substeps`), and the change of the outputs when it takes the
+        chords instead stands for what the data cannot tell: a null 50 Hz log replayed at 3 x
+        the disc-speed budget without it (single-sample spikes at every engagement onset).
+        ``sim``: the replay of ``theta`` if already run.
+        """
+        if not self.log_period_s > 1.01 * self.dt:
+            return None
+        theta = np.asarray(theta, float)[None]
+        base = sim if sim is not None else self.run(theta)
+        self._input_chord = True
+        try:
+            alt = self.run(theta)
+        finally:
+            self._input_chord = False
+        return {c: alt[c][0] - base[c][0] for c in alt if c in base}
 
     # ------------------------------------------------------------------ sensor corrections
     def _sensor_inputs(self, col, B) -> dict:

@@ -160,6 +160,9 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
     ms_nom = comp.per_channel_ms(r_nom)
     comp.add_step_error(replay.step_error(theta0, sim_nom))     # time-step error in the budget (issue #13 item 5)
     comp.add_step_error(replay.thermal_error(theta0, sim_nom), "thermal_error")   # and the temperatures' error
+    input_err = replay.input_error(theta0, sim_nom)             # a log slower than the replay: its inputs
+    if input_err is not None:
+        comp.add_step_error(input_err, "input_error")
     m = comp.m
     rss_nom = float(r_nom @ r_nom)
     aic_nom, bic_nom = information_criteria(rss_nom, m, 0)
@@ -172,6 +175,7 @@ def diagnose(data, plant=None, thermal=None, *, config_path=None, candidates=Non
                    "noise_sigma": float(comp.sigma[c]), "ratio_to_noise": float(ratio[i]),
                    "replay_accuracy": comp.accuracy[c], "replay_step_error": comp.step_error[c],
                    "replay_thermal_error": comp.thermal_error[c],
+                   "replay_input_error": comp.input_error[c],
                    "ratio_to_budget": float(ratio_budget[i]),
                    "n": int(np.sum(comp.chan_of == i))}
                for i, c in enumerate(comp.channels)}

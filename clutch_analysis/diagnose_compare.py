@@ -65,6 +65,7 @@ class Comparison:
                 self.idx[c] = replay.thermo_idx[replay.on_sample[replay.thermo_idx]]
         self.step_error = {c: 0.0 for c in self.channels}
         self.thermal_error = {c: 0.0 for c in self.channels}
+        self.input_error = {c: 0.0 for c in self.channels}
         self.chan_of = np.concatenate([np.full(self.idx[c].size, i) for i, c in enumerate(self.channels)])
         self.t_idx = np.concatenate([self.idx[c] for c in self.channels])
         self.group = replay.engagement[self.t_idx]
@@ -76,7 +77,8 @@ class Comparison:
         ``err``: per channel the replay's error on the grid: ``kind`` 'step_error', the
         step-halving estimate (:meth:`clutch_analysis.candidates.BatchReplay.step_error`), or
         'thermal_error', the effect of the thermal model's temperature error
-        (:meth:`~clutch_analysis.candidates.BatchReplay.thermal_error`); its RMS over the compared
+        (:meth:`~clutch_analysis.candidates.BatchReplay.thermal_error`), or 'input_error', where a
+        slow log's inputs run between its samples (:meth:`~clutch_analysis.candidates.BatchReplay.input_error`); its RMS over the compared
         samples joins the replay accuracy in quadrature, ``accuracy = sqrt(a_config^2 + e_dt^2 + e_T^2)``.
         """
         store = getattr(self, kind)

@@ -39,3 +39,14 @@ def test_a_log_that_starts_warm_has_its_initial_temperature_fitted():
     # thermocouple noise is 0.3 K, the field is uniform at the start)
     assert t0["fitted_k"] == pytest.approx(380.0, abs=3.0)
     assert res.verdict == "no_discrepancy", res.nominal
+
+
+def test_null_log_at_50hz_is_no_discrepancy_with_its_input_error_in_the_budget():
+    # the bearing and the torque move inside a 20 ms sample interval: the replay's monotone cubic
+    # through the samples against the chords is carried in the budget (without it this log's disc
+    # speed sat above the 1.3 x threshold)
+    data, _ = generate(seed=5300, sample_period_s=0.02)
+    res = diagnose(data)
+    assert res.verdict == "no_discrepancy", res.nominal
+    nom = res.as_json()["nominal"]
+    assert nom["omega_clutch_rad_s"]["replay_input_error"] > 0.0

@@ -22,6 +22,8 @@ def test_fine_step_null_log_is_no_discrepancy():
     j = res.as_json()
     # the budget carries the estimated time-step error (step halving), per channel
     assert j["nominal"]["omega_clutch_rad_s"]["replay_step_error"] > 0.0
+    assert j["nominal"]["omega_clutch_rad_s"]["replay_thermal_error"] > 0.0
+    assert j["nominal"]["omega_clutch_rad_s"]["replay_input_error"] == 0.0    # a 100 Hz log: none
 
 
 def test_moderate_actuator_lag_at_a_fine_step_is_found_and_fitted():
