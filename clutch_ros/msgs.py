@@ -17,7 +17,9 @@ from builtin_interfaces.msg import Time
 from rclpy.duration import Duration  # noqa: F401  (re-exported for the nodes)
 from std_msgs.msg import String  # noqa: F401
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lifecycle_msgs.msg import State, TransitionEvent
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Temperature
 
@@ -60,6 +62,24 @@ def latched_qos() -> QoSProfile:
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def lifecycle_event_qos() -> QoSProfile:
+    """A reader of a managed node's ``<node>/transition_event`` (rcl_lifecycle publishes it with
+    rcl's default profile: reliable, volatile, KEEP_LAST 10)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def lifecycle_active_from_cdr(data: bytes) -> bool:
+    """A serialized ``lifecycle_msgs/TransitionEvent``: True if its goal state is ``active``;
+    :class:`Rejected` (``bad_shape``) if it does not decode."""
+    try:
+        event = deserialize_message(data, TransitionEvent)
+    except Exception as exc:  # noqa: BLE001 - any decode failure is a bad message
+        raise Rejected("bad_shape", f"not a TransitionEvent: {exc}") from None
+    return event.goal_state.id == State.PRIMARY_STATE_ACTIVE
 
 
 # -- time --------------------------------------------------------------------------------

@@ -24,6 +24,9 @@ graph.lockstep_timeout_s / graph.lockstep_ticks_per_timeout)`` in lockstep.
   measurement; at ``graph.stale_measurement_periods`` the TCU commands the safe state
   (clutch open, engine to idle) every period and reports ERROR on ``diagnostics`` with the
   count.
+* The plant's lifecycle state (its standard ``plant_node/transition_event``, relative to the
+  namespace): in lockstep a paused plant holds the watchdog (sim time stops with it), so a
+  graph paused and resumed one node at a time (``ros2 lifecycle set``) takes no safe state.
 * Fault injection for the HIL tests: ``graph.drop_command_fraction`` of the commands are
   computed but not sent (seeded).
 """
@@ -51,6 +54,7 @@ from clutch_tcu.supervisor import CommandOut, DiagnosticOut, LogOut, TcuCore, Tc
 from clutch_tcu.tcu_params import TcuParams, conservative_temps
 
 NODE_NAME = "tcu_node"
+PLANT_TRANSITIONS = "plant_node/transition_event"   # the plant's lifecycle events (rcl_lifecycle)
 BLOCKS = (Block(None, TcuParams), Block("graph", TcuGraphParams))
 
 
@@ -62,7 +66,7 @@ class TcuNode(ManagedNode):
     BLOCKS = BLOCKS
 
     def __init__(self, argv=None, **node_kwargs):
-        self.sub_meas = self.sub_est = None
+        self.sub_meas = self.sub_est = self.sub_plant_state = None
         self._ents: list = []
         super().__init__(argv, **node_kwargs)
 
@@ -83,6 +87,7 @@ class TcuNode(ManagedNode):
         window_ns = int(round(g.stamp_window_s * 1e9))
         self.meas_gate = V.TopicGate("plant_node", lambda: M.publishers(self, T.MEASUREMENTS), window_ns)
         self.est_gate = V.TopicGate("thermal_node", lambda: M.publishers(self, T.OBSERVER_ESTIMATE), window_ns)
+        self.plant_state_gate = V.PublisherGate("plant_node", lambda: M.publishers(self, PLANT_TRANSITIONS))
         self._inputs_final = False
         # wire stamps <-> steps: real time t0 + k*dt (t0 from measurement 0), lockstep k*dt;
         # commands carry the stamp of the measurement they answer (t0 + k*dt)
@@ -98,6 +103,8 @@ class TcuNode(ManagedNode):
         self.sub_meas = None
         self.sub_est = self.create_subscription(M.JointState, T.OBSERVER_ESTIMATE, self.on_estimate, sub_qos,
                                                 raw=True)
+        self.sub_plant_state = self.create_subscription(M.TransitionEvent, PLANT_TRANSITIONS, self.on_plant_transition,
+                                                        M.lifecycle_event_qos(), raw=True)
         # wall-clock (steady) ticks (ManagedNode.tick_work): the control period in real time,
         # a fraction of the lockstep timeout in lockstep
         if g.realtime:
@@ -105,12 +112,12 @@ class TcuNode(ManagedNode):
         else:
             self.tick_period_s = min(g.lockstep_tick_max_s, g.lockstep_timeout_s / g.lockstep_ticks_per_timeout)
             self.on_tick = self.on_lockstep_timer
-        self._ents = [self.pub_cmd, self.pub_diag, self.pub_timing, self.sub_est]
+        self._ents = [self.pub_cmd, self.pub_diag, self.pub_timing, self.sub_est, self.sub_plant_state]
         self.get_logger().info(f"TCU started ({g.controller}): waiting for its peers")
 
     def teardown(self) -> None:
         self.destroy_entities(self.sub_meas, *self._ents)
-        self.sub_meas, self.sub_est, self._ents = None, None, []
+        self.sub_meas, self.sub_est, self.sub_plant_state, self._ents = None, None, None, []
 
     def resumed(self) -> None:
         """After a pause the wall clock jumped: the supervisor's waits restart now (a paused
@@ -205,6 +212,19 @@ class TcuNode(ManagedNode):
             self._early_est.append((ns, ClutchTemps(interface_k, cushion_k)))
             return
         self.sup.on_estimate(self.step_clock.step_ns(ns), ClutchTemps(interface_k, cushion_k))
+
+    @V.with_publisher
+    def on_plant_transition(self, data: bytes, gid: bytes | None = None) -> None:
+        """The plant's lifecycle transition event: active or not (the supervisor's watchdog)."""
+        try:
+            active = M.lifecycle_active_from_cdr(data)
+            if not self.plant_state_gate.trusted(gid):
+                raise V.Rejected("foreign_publisher",
+                                 f"writer of node {self.plant_state_gate.foreign_nodes[gid]!r}")
+        except V.Rejected as exc:
+            self.inputs.reject(exc, PLANT_TRANSITIONS)
+            return
+        self.sup.on_plant_state(active, time.monotonic())
 
     def _report_inputs(self) -> None:
         """On the wall-clock tick: the input checks' status (``tcu_node/inputs``) when the counts

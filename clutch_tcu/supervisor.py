@@ -14,7 +14,8 @@ What a real TCU does around its control law (docs/ros.md):
   ``graph.observer_rejoin_waits`` bounded waits once its writers reappear; rejoin when an
   estimate comes), real time (the newest estimate not older than
   ``graph.observer_stale_periods``), stale measurements -> safe state (real time:
-  ``graph.stale_measurement_periods`` ticks; lockstep: ``graph.lockstep_watchdog_s``).
+  ``graph.stale_measurement_periods`` ticks; lockstep: ``graph.lockstep_watchdog_s`` while
+  the plant is active - a paused plant stops sim time, it is not a silent one).
   What it decides goes to a sink as :class:`CommandOut` / :class:`DiagnosticOut` /
   :class:`TimingOut` / :class:`LogOut`, in order, as it decides it (the node turns them
   into messages and log lines; the command is out before the diagnostics are computed).
@@ -177,6 +178,7 @@ class TcuSupervisor:
         self.last_k = -1
         self.last_meas: TcuMeasurement | None = None
         self.last_meas_wall: float | None = None
+        self.plant_paused = False                   # the plant's lifecycle state is not active
         self.periods_without_meas = 0
         self.finished = False
         self.n_superseded = 0       # lockstep: measurement k+1 came before command k was computed
@@ -230,9 +232,27 @@ class TcuSupervisor:
             self._observer_lost(self.pending[0])
             k, meas, _ = self.pending
             self._compute(k, meas, self.estimate_for(k))
-        if (not self.finished and not self.core.safe and self.last_meas_wall is not None
+        if (not self.finished and not self.core.safe and not self.plant_paused and self.last_meas_wall is not None
                 and now_s - self.last_meas_wall > self.g.lockstep_watchdog_s):
             self._enter_safe(self.last_k + 1, f"{now_s - self.last_meas_wall:.2f} s wall")
+
+    def on_plant_state(self, active: bool, now_s: float) -> None:
+        """The plant's lifecycle state changed (its ``transition_event``: ``active`` or not).
+
+        Lockstep: the plant is the clock, so a paused (inactive) plant stops sim time: the
+        watchdog holds while it is paused and counts again from its activation - a HIL harness
+        pausing the graph one node at a time (``ros2 lifecycle set``, seconds apart) puts no
+        safe state into the run.  Real time: recorded only (a TCU sees a paused plant as
+        stale measurements: safe state until the next one)."""
+        if active == (not self.plant_paused):
+            return
+        self.plant_paused = not active
+        if self.g.realtime:
+            return
+        if active and self.last_meas_wall is not None:
+            self.last_meas_wall = now_s
+        self.sink(LogOut("info", "plant active: lockstep watchdog on" if active
+                         else "plant paused: lockstep watchdog held"))
 
     def on_period(self, estimate_writers: int, command_readers: int, step_now: int | None = None) -> None:
         """Real time: one tick per control period; stale measurements -> safe state.

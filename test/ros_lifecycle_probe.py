@@ -1,13 +1,14 @@
 """A foreign rclpy node (its own process) that drives the graph's managed nodes as a HIL harness
 would, through the standard lifecycle services only, and checks QoS by kind from outside.
 
-    python test/ros_lifecycle_probe.py OUT.json [--composed]
+    python test/ros_lifecycle_probe.py OUT.json [--composed] [--gap S]
 
 Sequence: get_state (unconfigured) -> configure thermal, TCU, plant -> get_state (inactive) ->
 activate thermal, TCU, plant -> wait for 200 live measurements (a volatile subscriber, as
 ``ros2 topic echo``) -> deactivate plant, TCU, observer -> 1.5 s with no measurement ->
 activate thermal, TCU, plant -> until no measurement for 3 s (the plant finished) -> shutdown
-TCU and observer.  Meanwhile a volatile publisher on ``commands`` (as ``ros2 topic pub``)
+TCU and observer.  ``--gap S``: S seconds of wall time between two pause or resume requests,
+as a user typing ``ros2 lifecycle set`` one node at a time (each call a few seconds here).  Meanwhile a volatile publisher on ``commands`` (as ``ros2 topic pub``)
 never publishes: its matched-reader count is recorded.  Writes one JSON document.
 
 ``--composed``: the nodes of the composed graph (``clutch_ros.composed``, one process), which
@@ -29,7 +30,7 @@ from sensor_msgs.msg import JointState
 NODES = ("thermal_node", "tcu_node", "plant_node")
 
 
-def main(out_path: str, composed: bool = False) -> int:
+def main(out_path: str, composed: bool = False, gap_s: float = 0.0) -> int:
     rclpy.init()
     node = rclpy.create_node("lifecycle_probe")
     ex = SingleThreadedExecutor()
@@ -59,8 +60,10 @@ def main(out_path: str, composed: bool = False) -> int:
     def states(tag):
         out["states"].append([tag, {n: call(get[n], GetState.Request()).current_state.label for n in NODES}])
 
-    def transition(names, label):
-        for n in names:
+    def transition(names, label, gap=0.0):
+        for i, n in enumerate(names):
+            if i:
+                spin_for(gap)
             req = ChangeState.Request()
             req.transition = Transition(label=label)
             t0 = time.monotonic()
@@ -88,13 +91,13 @@ def main(out_path: str, composed: bool = False) -> int:
             transition(NODES, "activate")
         states("active")
         spin_for(120.0, lambda: len(meas) >= 200)
-        transition(tuple(reversed(NODES)), "deactivate")
+        transition(tuple(reversed(NODES)), "deactivate", gap_s)
         states("paused")
         n_paused = len(meas)
         spin_for(1.5)
         out["measurements_at_pause"] = n_paused
         out["measurements_during_pause"] = len(meas) - n_paused
-        transition(NODES, "activate")
+        transition(NODES, "activate", gap_s)
         states("resumed")
         last = [time.monotonic()]
 
@@ -120,4 +123,5 @@ def main(out_path: str, composed: bool = False) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], "--composed" in sys.argv[2:]))
+    args = sys.argv[2:]
+    sys.exit(main(sys.argv[1], "--composed" in args, float(args[args.index("--gap") + 1]) if "--gap" in args else 0.0))

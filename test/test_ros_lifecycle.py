@@ -4,8 +4,11 @@ node (``test/ros_lifecycle_probe.py``, its own process) through the standard ser
 The three nodes start with ``autostart:=false`` (as ``clutch run`` and the launch file start
 them): unconfigured -> configure -> inactive -> activate -> active (the plant steps) ->
 deactivate plant, TCU, observer -> inactive, and no measurement for 1.5 s (paused) -> activate
--> the run resumes where it stopped and completes with no fallback step -> shutdown: the TCU
-and the observer exit 0.  QoS seen from outside: the streams offered volatile reliable with the
+observer, TCU, plant -> the run resumes where it stopped and completes with no fallback step -> shutdown: the TCU
+and the observer exit 0.  The pause and resume requests come one node at a time with more than
+``graph.lockstep_watchdog_s`` between two (as ``ros2 lifecycle set`` typed by hand): the TCU
+sees the paused plant by its ``transition_event`` and takes no safe state, so nothing is
+rejected anywhere.  QoS seen from outside: the streams offered volatile reliable with the
 burst depth (``graph.qos_depth``, not visible through discovery), ``graph/parameters`` transient-local depth 1; a volatile
 subscriber gets live measurements, a volatile publisher on ``commands`` is matched by the plant
 and the observer.
@@ -18,6 +21,8 @@ import sys
 import pytest
 
 import ros_graph_runs as G
+from clutch_core.config import load_section
+from clutch_ros.graph_params import TcuGraphParams
 from clutch_ros.launcher import allocate_domain, node_env
 
 pytestmark = pytest.mark.ros
@@ -30,9 +35,13 @@ def test_lifecycle_transitions_through_the_standard_services_pause_and_resume_th
     env = node_env(lease.domain_id, G.env())
     procs = {}
     logs = []
+    # a gap longer than the TCU's lockstep watchdog between two pause / resume requests
+    tcu_graph = load_section(G.REPO / "config" / "graph.yaml", "tcu_node", TcuGraphParams, key="graph")
+    gap_s = tcu_graph.lockstep_watchdog_s + 1.0
     try:
         out = tmp_path / "probe.json"
-        probe = subprocess.Popen([sys.executable, str(G.REPO / "test" / "ros_lifecycle_probe.py"), str(out)],
+        probe = subprocess.Popen([sys.executable, str(G.REPO / "test" / "ros_lifecycle_probe.py"), str(out),
+                                  "--gap", str(gap_s)],
                                  env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
         for name in ("thermal_node", "tcu_node", "plant_node"):
             log = open(tmp_path / f"{name}.log", "wb")
@@ -57,7 +66,9 @@ def test_lifecycle_transitions_through_the_standard_services_pause_and_resume_th
         # paused: nothing stepped; resumed: the run went on to its end, every step once, no fallback
         assert r["measurements_at_pause"] >= 200 and r["measurements_during_pause"] == 0, r
         assert r["measurements"] == 845 and r["stamps_unique_increasing"] and r["first_stamp_ns"] == 0, r
-        assert "finished: 0 input message(s) rejected" in text["plant_node"]
+        for n in procs:                                 # the TCU took no safe state: nothing rejected
+            assert "finished: 0 input message(s) rejected" in text[n], text[n][-2000:]
+        assert "plant paused: lockstep watchdog held" in text["tcu_node"], text["tcu_node"][-2000:]
         assert "stale" not in text["tcu_node"] and "safe state" not in text["tcu_node"], text["tcu_node"][-2000:]
         assert "absent" not in text["plant_node"], text["plant_node"][-2000:]
         # QoS by kind, as offered (the probe's view of the publishers; DDS discovery does not

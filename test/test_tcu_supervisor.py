@@ -240,6 +240,35 @@ def test_lockstep_watchdog_commands_the_safe_state_once_the_plant_is_silent():
     assert logs(out, "error") == [f"measurements stale for {g.lockstep_watchdog_s + 0.1:.2f} s wall: safe state"]
 
 
+def test_a_paused_plant_holds_the_lockstep_watchdog_until_its_activation():
+    # the plant is the clock: pausing it (lifecycle deactivate) stops sim time, and a harness
+    # pausing and resuming the nodes one ros2 call at a time leaves seconds between them
+    sup, ctrl, out, g = make()
+    sup.on_estimate(0, EST)
+    sup.on_measurement(0, meas(0), 0.0)
+    sup.on_plant_state(False, 0.5)                            # deactivate plant
+    sup.on_lockstep_tick(10 * g.lockstep_watchdog_s, 1, 2)
+    assert len(commands(out)) == 1 and not sup.core.safe
+    t_active = 10 * g.lockstep_watchdog_s + 1.0
+    sup.on_plant_state(True, t_active)                        # activate plant: the watchdog counts from here
+    sup.on_lockstep_tick(t_active + g.lockstep_watchdog_s - 0.1, 1, 2)
+    assert len(commands(out)) == 1 and not sup.core.safe
+    sup.on_lockstep_tick(t_active + g.lockstep_watchdog_s + 0.1, 1, 2)   # active and silent: lost
+    assert sup.core.safe and commands(out)[-1].mode_code == MODE_CODES["safe"]
+    assert [t for t in logs(out, "info") if t.startswith("plant")] == ["plant paused: lockstep watchdog held",
+                                                                      "plant active: lockstep watchdog on"]
+
+
+def test_realtime_a_paused_plant_is_stale_measurements_all_the_same():
+    sup, ctrl, out, g = make(realtime=True)
+    sup.on_estimate(0, EST)
+    sup.on_measurement(0, meas(0), 0.0)
+    sup.on_plant_state(False, 0.0)
+    for _ in range(g.stale_measurement_periods):
+        sup.on_period(1, 2)
+    assert sup.core.safe and not [t for t in logs(out, "info") if t.startswith("plant")]
+
+
 def test_no_safe_state_after_the_last_step():
     sup, ctrl, out, g = make(steps=2)
     for k in range(2):
