@@ -67,6 +67,7 @@ from clutch_ros.graph_params import RunParams
 from clutch_ros.graph_run import (EXPECTED_PUBLISHERS, RECORDER_NODE, _Progress, check_run_args, node_commands,
                                   parse_extra, wrapper_executable)
 from clutch_ros.launcher import allocate_domain, node_env, set_fifo
+from clutch_ros.lockstep import answer
 from clutch_ros.node_common import batch_dds_threads, ensure_log_dir, pin_process, start_signal_thread
 from clutch_ros.params import Block, check_files, load_block
 from clutch_ros.plant_node import PlantNode
@@ -154,7 +155,7 @@ class GraphLoop:
         self._stop = stop
         self._members: list[tuple[str, object, Callable[[], list]]] = []
         self._polled: list[tuple[str, Callable[[], list]]] = []
-        self._services: list = []
+        self._services: list = []           # (service, its node's logger)
         self._ticks: list[list] = []          # [next_due_monotonic, period_s, fn]
         self._next_due = float("inf")
         self._entries: list[tuple[object, Callable, str]] = []
@@ -188,7 +189,7 @@ class GraphLoop:
         def active_subs():
             return [(s, s.callback) for s in node.subscriptions] if getattr(node, "active", True) else []
         self._members.append((name, node, subscriptions or active_subs))
-        self._services.extend(node.services)
+        self._services.extend((srv, node.get_logger()) for srv in node.services)
         self.cpu_ns.setdefault(name, 0)
         self._sig = None
 
@@ -198,7 +199,7 @@ class GraphLoop:
         self._polled.append((name, subscriptions))
         self.cpu_ns.setdefault(name, 0)
         if node is not None:
-            self._services.extend(node.services)
+            self._services.extend((srv, node.get_logger()) for srv in node.services)
         self.add_tick(period_s, lambda: self._take_polled(subscriptions), name)
 
     def add_tick(self, period_s: float, fn: Callable[[], None], name: str = "ticks") -> None:
@@ -226,10 +227,9 @@ class GraphLoop:
             _take(sub, handler)
 
     def _serve(self) -> None:
-        for srv in self._services:
+        for srv, logger in self._services:
             while (got := take_request(srv)) is not None:
-                request, header = got
-                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                answer(srv, *got, logger)
                 self.requests_served += 1
 
     def _run_ticks(self, now: float) -> None:

@@ -24,7 +24,24 @@ from rclpy.signals import SignalHandlerGuardCondition
 
 from clutch_ros.rclpy_private import take_message, take_request, take_serialized_with_publisher, wait_set
 
-__all__ = ["Poller"]
+__all__ = ["Poller", "answer"]
+
+
+def answer(srv, request, header, logger=None) -> None:
+    """Answer one request with the service's own callback (as an rclpy executor does).  A
+    callback that raises - rclpy's lifecycle ``change_state`` for a transition id that is not
+    valid in the current state (``ros2 service call /<node>/change_state ... "{transition:
+    {id: 1}}"`` to an active node, or a launch_ros ``ChangeState`` event): ``RCLError``
+    "Transition is not registered" - is answered with the default response (``success``
+    false) and a warning: a bad request never ends the node, and the client is not left
+    waiting."""
+    try:
+        response = srv.callback(request, srv.srv_type.Response())
+    except Exception as exc:  # noqa: BLE001 - any failure of a callback is the request's
+        if logger is not None:
+            logger.warning(f"{srv.srv_name}: request refused: {exc}")
+        response = srv.srv_type.Response()
+    srv.send_response(response, header)
 
 
 class Poller:
@@ -77,8 +94,7 @@ class Poller:
                 got = take_request(srv)
                 if got is None:
                     break
-                request, header = got
-                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                answer(srv, *got, self.node.get_logger())
                 self.requests_served += 1
 
     def spin_once(self, timeout_s: float, take: bool = True) -> int:

@@ -11,6 +11,11 @@ TCU and observer.  ``--gap S``: S seconds of wall time between two pause or resu
 as a user typing ``ros2 lifecycle set`` one node at a time (each call a few seconds here).  Meanwhile a volatile publisher on ``commands`` (as ``ros2 topic pub``)
 never publishes: its matched-reader count is recorded.  Writes one JSON document.
 
+``--bad-transition NODE``: instead, ask the active ``NODE`` for ``configure`` by transition id
+only (as ``ros2 service call /NODE/change_state ... "{transition: {id: 1}}"`` or a launch_ros
+``ChangeState`` event do), which is not a transition of the active state; record the answer and
+the state before and after, then shut the node down by label.
+
 ``--composed``: the nodes of the composed graph (``clutch_ros.composed``, one process), which
 brings itself up: no configure/activate at the start (its states are read as "active"), no
 shutdown at the end (the process ends with the manoeuvre).
@@ -122,6 +127,49 @@ def main(out_path: str, composed: bool = False, gap_s: float = 0.0) -> int:
     return 0
 
 
+def bad_transition(out_path: str, name: str) -> int:
+    rclpy.init()
+    node = rclpy.create_node("lifecycle_probe")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    out: dict = {"errors": []}
+    change = node.create_client(ChangeState, f"/{name}/change_state")
+    get = node.create_client(GetState, f"/{name}/get_state")
+
+    def call(client, req, timeout=20.0):
+        fut = client.call_async(req)
+        ex.spin_until_future_complete(fut, timeout_sec=timeout)
+        if not fut.done():
+            raise RuntimeError(f"{client.srv_name}: no answer in {timeout} s")
+        return fut.result()
+
+    try:
+        if not (change.wait_for_service(timeout_sec=60.0) and get.wait_for_service(timeout_sec=60.0)):
+            raise RuntimeError(f"{name}: lifecycle services not there")
+        t_end = time.monotonic() + 120.0
+        while (state := call(get, GetState.Request()).current_state.label) != "active" and time.monotonic() < t_end:
+            time.sleep(0.2)                 # autostart: configuring, then active
+        out["before"] = state
+        req = ChangeState.Request()
+        req.transition = Transition(id=Transition.TRANSITION_CONFIGURE)
+        out["bad_success"] = call(change, req).success
+        out["after"] = call(get, GetState.Request()).current_state.label
+        req = ChangeState.Request()
+        req.transition = Transition(label="shutdown")
+        out["shutdown_success"] = call(change, req).success
+    except Exception as exc:  # noqa: BLE001 - reported in the JSON, the test fails on it
+        out["errors"].append(repr(exc))
+    finally:
+        with open(out_path, "w") as f:
+            json.dump(out, f)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 if __name__ == "__main__":
     args = sys.argv[2:]
+    if "--bad-transition" in args:
+        sys.exit(bad_transition(sys.argv[1], args[args.index("--bad-transition") + 1]))
     sys.exit(main(sys.argv[1], "--composed" in args, float(args[args.index("--gap") + 1]) if "--gap" in args else 0.0))

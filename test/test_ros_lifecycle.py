@@ -133,3 +133,34 @@ def test_three_managed_nodes_live_in_one_process_through_every_transition(monkey
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
         lease.release()
+
+
+def test_a_transition_id_not_valid_in_the_current_state_is_refused_and_the_node_runs_on(tmp_path):
+    # rclpy's change_state callback raises for it ("Transition is not registered"); served
+    # from the node's own wait set that ended the node (exit 1) and left the client waiting
+    lease = allocate_domain()
+    env = node_env(lease.domain_id, G.env())
+    log_path = tmp_path / "thermal_node.log"
+    with open(log_path, "wb") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "clutch_ros.thermal_node"], env=env, stdout=log,
+                                stderr=subprocess.STDOUT, cwd=str(G.REPO))      # autostart: active
+        try:
+            out = tmp_path / "probe.json"
+            probe = subprocess.run([sys.executable, str(G.REPO / "test" / "ros_lifecycle_probe.py"), str(out),
+                                    "--bad-transition", "thermal_node"], env=env, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.STDOUT, timeout=300)
+            assert probe.returncode == 0
+            r = json.loads(out.read_text())
+            text = log_path.read_text(errors="replace")
+            assert r["errors"] == [], (r, text[-2000:])
+            assert (r["before"], r["bad_success"], r["after"]) == ("active", False, "active"), r
+            assert r["shutdown_success"] and proc.wait(30) == 0, text[-2000:]
+            assert "change_state: request refused" in text, text[-2000:]
+        finally:
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+            lease.release()
