@@ -234,7 +234,8 @@ class TcuNode(ManagedNode):
         if not (c.report_due() or final):
             return
         k = max(self.sup.last_k, 0)
-        foreign = self.meas_gate.foreign_nodes() + self.est_gate.foreign_nodes()
+        foreign = (self.meas_gate.foreign_nodes() + self.est_gate.foreign_nodes()
+                   + list(self.plant_state_gate.foreign_nodes.values()))
         self.pub_diag.publish(M.diagnostics_cdr(self._stamp(k), f"{NODE_NAME}/inputs", c.level(), c.message(foreign),
                                                 {"step": k} | c.values()))
         if final:

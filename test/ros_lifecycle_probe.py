@@ -147,8 +147,15 @@ def bad_transition(out_path: str, name: str) -> int:
         if not (change.wait_for_service(timeout_sec=60.0) and get.wait_for_service(timeout_sec=60.0)):
             raise RuntimeError(f"{name}: lifecycle services not there")
         t_end = time.monotonic() + 120.0
-        while (state := call(get, GetState.Request()).current_state.label) != "active" and time.monotonic() < t_end:
-            time.sleep(0.2)                 # autostart: configuring, then active
+        state = None
+        while state != "active" and time.monotonic() < t_end:
+            try:                            # autostart: configuring, then active
+                state = call(get, GetState.Request(), 5.0).current_state.label
+            except RuntimeError:
+                # the first answer can be lost while the node has not yet matched this
+                # client's response reader (DDS discovery on a loaded machine): ask again
+                continue
+            time.sleep(0.2)
         out["before"] = state
         req = ChangeState.Request()
         req.transition = Transition(id=Transition.TRANSITION_CONFIGURE)
