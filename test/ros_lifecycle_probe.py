@@ -62,8 +62,18 @@ def main(out_path: str, composed: bool = False, gap_s: float = 0.0) -> int:
             raise RuntimeError(f"{client.srv_name}: no answer in {timeout} s")
         return fut.result()
 
+    def state_of(n, attempts=6):
+        # get_state is idempotent: asked again when an answer is lost (sent before the node
+        # had matched this client's response reader: DDS discovery on a loaded machine)
+        for i in range(attempts):
+            try:
+                return call(get[n], GetState.Request(), 5.0).current_state.label
+            except RuntimeError:
+                if i == attempts - 1:
+                    raise
+
     def states(tag):
-        out["states"].append([tag, {n: call(get[n], GetState.Request()).current_state.label for n in NODES}])
+        out["states"].append([tag, {n: state_of(n) for n in NODES}])
 
     def transition(names, label, gap=0.0):
         for i, n in enumerate(names):
