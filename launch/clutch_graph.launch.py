@@ -13,7 +13,8 @@ launch ends when the plant has run the manoeuvre.
 The three are managed (lifecycle) nodes started with ``autostart: false`` and brought up
 through their lifecycle services as ``clutch run`` does: configure thermal, TCU, plant (each
 once the one before is ``inactive``), then activate them in the same order (the plant's
-activation opens its start gate).  ``ros2 lifecycle set /plant_node deactivate`` pauses the
+activation opens its start gate); each of these event handlers fires once, so a pause and
+resume by hand later is the user's transitions only.  ``ros2 lifecycle set /plant_node deactivate`` pauses the
 graph, ``activate`` resumes it.
 
 Without ROS 2 installed (the pip ``.venv``), ``clutch run`` does the same with its own
@@ -102,7 +103,10 @@ def generate_launch_description():
                          condition=separate)
 
     def when(node, state, then):
-        return RegisterEventHandler(OnStateTransition(target_lifecycle_node=node, goal_state=state, entities=[then]),
+        # once: the bring-up only - a later pause by hand (`ros2 lifecycle set /plant_node
+        # deactivate`) must not send the next node its bring-up transition again
+        return RegisterEventHandler(OnStateTransition(target_lifecycle_node=node, goal_state=state, entities=[then],
+                                                      handle_once=True),
                                     condition=separate)
 
     configure, activate = Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE

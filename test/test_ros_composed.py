@@ -271,6 +271,9 @@ def test_launch_file_composed_argument_starts_one_process_with_clutch_runs_param
     bring_up = [a for a in _actions(ld) if a.kind == "EmitEvent" or
                 (a.kind == "RegisterEventHandler" and a.args[0].kind == "OnStateTransition")]
     assert len(bring_up) == 6
+    # each bring-up step fires once: a pause by hand (the plant inactive again) must not send
+    # the observer `activate` again (launch_ros ChangeState by id)
+    assert all(a.args[0].kw.get("handle_once") is True for a in bring_up if a.kind == "RegisterEventHandler")
     for a in bring_up:
         cond = a.kw["condition"]
         assert cond.kind == "UnlessCondition" and _perform(cond.args[0], _config(ld, composed="true")) == "true"
