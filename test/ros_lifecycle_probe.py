@@ -1,14 +1,20 @@
 """A foreign rclpy node (its own process) that drives the graph's managed nodes as a HIL harness
 would, through the standard lifecycle services only, and checks QoS by kind from outside.
 
-    python test/ros_lifecycle_probe.py OUT.json [--composed]
+    python test/ros_lifecycle_probe.py OUT.json [--composed] [--gap S]
 
 Sequence: get_state (unconfigured) -> configure thermal, TCU, plant -> get_state (inactive) ->
 activate thermal, TCU, plant -> wait for 200 live measurements (a volatile subscriber, as
 ``ros2 topic echo``) -> deactivate plant, TCU, observer -> 1.5 s with no measurement ->
 activate thermal, TCU, plant -> until no measurement for 3 s (the plant finished) -> shutdown
-TCU and observer.  Meanwhile a volatile publisher on ``commands`` (as ``ros2 topic pub``)
+TCU and observer.  ``--gap S``: S seconds of wall time between two pause or resume requests,
+as a user typing ``ros2 lifecycle set`` one node at a time (each call a few seconds here).  Meanwhile a volatile publisher on ``commands`` (as ``ros2 topic pub``)
 never publishes: its matched-reader count is recorded.  Writes one JSON document.
+
+``--bad-transition NODE``: instead, ask the active ``NODE`` for ``configure`` by transition id
+only (as ``ros2 service call /NODE/change_state ... "{transition: {id: 1}}"`` or a launch_ros
+``ChangeState`` event do), which is not a transition of the active state; record the answer and
+the state before and after, then shut the node down by label.
 
 ``--composed``: the nodes of the composed graph (``clutch_ros.composed``, one process), which
 brings itself up: no configure/activate at the start (its states are read as "active"), no
@@ -29,7 +35,7 @@ from sensor_msgs.msg import JointState
 NODES = ("thermal_node", "tcu_node", "plant_node")
 
 
-def main(out_path: str, composed: bool = False) -> int:
+def main(out_path: str, composed: bool = False, gap_s: float = 0.0) -> int:
     rclpy.init()
     node = rclpy.create_node("lifecycle_probe")
     ex = SingleThreadedExecutor()
@@ -56,11 +62,23 @@ def main(out_path: str, composed: bool = False) -> int:
             raise RuntimeError(f"{client.srv_name}: no answer in {timeout} s")
         return fut.result()
 
-    def states(tag):
-        out["states"].append([tag, {n: call(get[n], GetState.Request()).current_state.label for n in NODES}])
+    def state_of(n, attempts=6):
+        # get_state is idempotent: asked again when an answer is lost (sent before the node
+        # had matched this client's response reader: DDS discovery on a loaded machine)
+        for i in range(attempts):
+            try:
+                return call(get[n], GetState.Request(), 5.0).current_state.label
+            except RuntimeError:
+                if i == attempts - 1:
+                    raise
 
-    def transition(names, label):
-        for n in names:
+    def states(tag):
+        out["states"].append([tag, {n: state_of(n) for n in NODES}])
+
+    def transition(names, label, gap=0.0):
+        for i, n in enumerate(names):
+            if i:
+                spin_for(gap)
             req = ChangeState.Request()
             req.transition = Transition(label=label)
             t0 = time.monotonic()
@@ -88,13 +106,13 @@ def main(out_path: str, composed: bool = False) -> int:
             transition(NODES, "activate")
         states("active")
         spin_for(120.0, lambda: len(meas) >= 200)
-        transition(tuple(reversed(NODES)), "deactivate")
+        transition(tuple(reversed(NODES)), "deactivate", gap_s)
         states("paused")
         n_paused = len(meas)
         spin_for(1.5)
         out["measurements_at_pause"] = n_paused
         out["measurements_during_pause"] = len(meas) - n_paused
-        transition(NODES, "activate")
+        transition(NODES, "activate", gap_s)
         states("resumed")
         last = [time.monotonic()]
 
@@ -119,5 +137,56 @@ def main(out_path: str, composed: bool = False) -> int:
     return 0
 
 
+def bad_transition(out_path: str, name: str) -> int:
+    rclpy.init()
+    node = rclpy.create_node("lifecycle_probe")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    out: dict = {"errors": []}
+    change = node.create_client(ChangeState, f"/{name}/change_state")
+    get = node.create_client(GetState, f"/{name}/get_state")
+
+    def call(client, req, timeout=20.0):
+        fut = client.call_async(req)
+        ex.spin_until_future_complete(fut, timeout_sec=timeout)
+        if not fut.done():
+            raise RuntimeError(f"{client.srv_name}: no answer in {timeout} s")
+        return fut.result()
+
+    try:
+        if not (change.wait_for_service(timeout_sec=60.0) and get.wait_for_service(timeout_sec=60.0)):
+            raise RuntimeError(f"{name}: lifecycle services not there")
+        t_end = time.monotonic() + 120.0
+        state = None
+        while state != "active" and time.monotonic() < t_end:
+            try:                            # autostart: configuring, then active
+                state = call(get, GetState.Request(), 5.0).current_state.label
+            except RuntimeError:
+                # the first answer can be lost while the node has not yet matched this
+                # client's response reader (DDS discovery on a loaded machine): ask again
+                continue
+            time.sleep(0.2)
+        out["before"] = state
+        req = ChangeState.Request()
+        req.transition = Transition(id=Transition.TRANSITION_CONFIGURE)
+        out["bad_success"] = call(change, req).success
+        out["after"] = call(get, GetState.Request()).current_state.label
+        req = ChangeState.Request()
+        req.transition = Transition(label="shutdown")
+        out["shutdown_success"] = call(change, req).success
+    except Exception as exc:  # noqa: BLE001 - reported in the JSON, the test fails on it
+        out["errors"].append(repr(exc))
+    finally:
+        with open(out_path, "w") as f:
+            json.dump(out, f)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], "--composed" in sys.argv[2:]))
+    args = sys.argv[2:]
+    if "--bad-transition" in args:
+        sys.exit(bad_transition(sys.argv[1], args[args.index("--bad-transition") + 1]))
+    sys.exit(main(sys.argv[1], "--composed" in args, float(args[args.index("--gap") + 1]) if "--gap" in args else 0.0))

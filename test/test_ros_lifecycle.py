@@ -4,8 +4,11 @@ node (``test/ros_lifecycle_probe.py``, its own process) through the standard ser
 The three nodes start with ``autostart:=false`` (as ``clutch run`` and the launch file start
 them): unconfigured -> configure -> inactive -> activate -> active (the plant steps) ->
 deactivate plant, TCU, observer -> inactive, and no measurement for 1.5 s (paused) -> activate
--> the run resumes where it stopped and completes with no fallback step -> shutdown: the TCU
-and the observer exit 0.  QoS seen from outside: the streams offered volatile reliable with the
+observer, TCU, plant -> the run resumes where it stopped and completes with no fallback step -> shutdown: the TCU
+and the observer exit 0.  The pause and resume requests come one node at a time with more than
+``graph.lockstep_watchdog_s`` between two (as ``ros2 lifecycle set`` typed by hand): the TCU
+sees the paused plant by its ``transition_event`` and takes no safe state, so nothing is
+rejected anywhere.  QoS seen from outside: the streams offered volatile reliable with the
 burst depth (``graph.qos_depth``, not visible through discovery), ``graph/parameters`` transient-local depth 1; a volatile
 subscriber gets live measurements, a volatile publisher on ``commands`` is matched by the plant
 and the observer.
@@ -18,6 +21,8 @@ import sys
 import pytest
 
 import ros_graph_runs as G
+from clutch_core.config import load_section
+from clutch_ros.graph_params import TcuGraphParams
 from clutch_ros.launcher import allocate_domain, node_env
 
 pytestmark = pytest.mark.ros
@@ -30,9 +35,13 @@ def test_lifecycle_transitions_through_the_standard_services_pause_and_resume_th
     env = node_env(lease.domain_id, G.env())
     procs = {}
     logs = []
+    # a gap longer than the TCU's lockstep watchdog between two pause / resume requests
+    tcu_graph = load_section(G.REPO / "config" / "graph.yaml", "tcu_node", TcuGraphParams, key="graph")
+    gap_s = tcu_graph.lockstep_watchdog_s + 1.0
     try:
         out = tmp_path / "probe.json"
-        probe = subprocess.Popen([sys.executable, str(G.REPO / "test" / "ros_lifecycle_probe.py"), str(out)],
+        probe = subprocess.Popen([sys.executable, str(G.REPO / "test" / "ros_lifecycle_probe.py"), str(out),
+                                  "--gap", str(gap_s)],
                                  env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
         for name in ("thermal_node", "tcu_node", "plant_node"):
             log = open(tmp_path / f"{name}.log", "wb")
@@ -57,7 +66,9 @@ def test_lifecycle_transitions_through_the_standard_services_pause_and_resume_th
         # paused: nothing stepped; resumed: the run went on to its end, every step once, no fallback
         assert r["measurements_at_pause"] >= 200 and r["measurements_during_pause"] == 0, r
         assert r["measurements"] == 845 and r["stamps_unique_increasing"] and r["first_stamp_ns"] == 0, r
-        assert "finished: 0 input message(s) rejected" in text["plant_node"]
+        for n in procs:                                 # the TCU took no safe state: nothing rejected
+            assert "finished: 0 input message(s) rejected" in text[n], text[n][-2000:]
+        assert "plant paused: lockstep watchdog held" in text["tcu_node"], text["tcu_node"][-2000:]
         assert "stale" not in text["tcu_node"] and "safe state" not in text["tcu_node"], text["tcu_node"][-2000:]
         assert "absent" not in text["plant_node"], text["plant_node"][-2000:]
         # QoS by kind, as offered (the probe's view of the publishers; DDS discovery does not
@@ -122,3 +133,34 @@ def test_three_managed_nodes_live_in_one_process_through_every_transition(monkey
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
         lease.release()
+
+
+def test_a_transition_id_not_valid_in_the_current_state_is_refused_and_the_node_runs_on(tmp_path):
+    # rclpy's change_state callback raises for it ("Transition is not registered"); served
+    # from the node's own wait set that ended the node (exit 1) and left the client waiting
+    lease = allocate_domain()
+    env = node_env(lease.domain_id, G.env())
+    log_path = tmp_path / "thermal_node.log"
+    with open(log_path, "wb") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "clutch_ros.thermal_node"], env=env, stdout=log,
+                                stderr=subprocess.STDOUT, cwd=str(G.REPO))      # autostart: active
+        try:
+            out = tmp_path / "probe.json"
+            probe = subprocess.run([sys.executable, str(G.REPO / "test" / "ros_lifecycle_probe.py"), str(out),
+                                    "--bad-transition", "thermal_node"], env=env, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.STDOUT, timeout=300)
+            assert probe.returncode == 0
+            r = json.loads(out.read_text())
+            text = log_path.read_text(errors="replace")
+            assert r["errors"] == [], (r, text[-2000:])
+            assert (r["before"], r["bad_success"], r["after"]) == ("active", False, "active"), r
+            assert r["shutdown_success"] and proc.wait(30) == 0, text[-2000:]
+            assert "change_state: request refused" in text, text[-2000:]
+        finally:
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+            lease.release()
