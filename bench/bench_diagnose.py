@@ -167,11 +167,12 @@ def _bench(args) -> int:
 #: words that make a cause name a sensor / estimation cause (the sensor candidates of issue #13
 #: item 2 are being written; any name carrying one of these counts as "named as a sensor fault")
 SENSOR_WORDS = ("sensor", "bias", "gain", "scale", "offset", "delay", "thermocouple", "estimate")
-#: sensor fault -> words the right sensor cause's name must all carry (one tuple must match)
-FAULT_WORDS = {
-    "torque_bias": [("torque", "bias")], "torque_gain": [("torque", "gain"), ("torque", "scale")],
-    "speed_scale": [("speed", "scale")], "tc_lag": [("thermocouple", "lag"), ("tc", "lag")],
-    "tc_offset": [("thermocouple", "offset"), ("tc", "offset")], "channel_delay": [("delay",)],
+#: sensor fault of the independent simulator -> the sensor candidates that name it
+#: (clutch_analysis.candidates: torque_estimate = bias and gain, thermocouple = offset and lag)
+RIGHT_SENSOR = {
+    "torque_bias": {"torque_estimate"}, "torque_gain": {"torque_estimate"},
+    "speed_scale": {"engine_speed_scale", "clutch_speed_scale"}, "tc_lag": {"thermocouple"},
+    "tc_offset": {"thermocouple"}, "channel_delay": {"torque_delay"},
 }
 PHYSICAL = ("friction_fade", "cushion_softening", "touch_point_drift", "convection", "heat_partition",
             "slip_speed_friction", "pressure_friction", "actuator_lag")
@@ -182,7 +183,7 @@ def is_sensor_name(name: str | None) -> bool:
 
 
 def right_sensor(name: str | None, fault: str) -> bool:
-    return bool(name) and any(all(w in name for w in ws) for ws in FAULT_WORDS[fault])
+    return name in RIGHT_SENSOR.get(fault, ())
 
 
 def add_independent_arguments(ap) -> None:
@@ -307,12 +308,19 @@ def _pct(k, n):
 
 def bench_independent(args) -> int:
     if args.from_json:
-        rows = json.loads(Path(args.from_json).read_text())
+        raw = json.loads(Path(args.from_json).read_text())
+        rows = raw["rows"] if isinstance(raw, dict) else raw
         print(f"independent launch simulator: {len(rows)} cases read from {args.from_json}")
+        if isinstance(raw, dict):
+            print(f"  (raw results of `{raw['command']}`; load average at its start {raw['load_start']}, "
+                  f"at its end {raw['load_end']})")
         for r in rows:
             _print_row(r)
         summarize([r for r in rows if "error" not in r])
         return 0
+    import os
+    import shlex
+    load_start = f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs"
     plan = case_plan(args.cases, args.seed, args.quick)
     print(f"independent launch simulator: {len(plan)} cases, seed {args.seed}, "
           f"{'Dask LocalCluster with %d workers' % args.workers if args.workers > 1 else 'sequential'}")
@@ -334,7 +342,10 @@ def bench_independent(args) -> int:
         print(f"seed {r['spec']['seed']}: not generated ({r['error']})")
     summarize([r for r in rows if "error" not in r])
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1, default=float) + "\n")
+        raw = {"command": shlex.join([".venv/bin/python", "bench/bench_diagnose.py", *sys.argv[1:]]),
+               "load_start": load_start, "load_end": f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs",
+               "rows": rows}
+        Path(args.json).write_text(json.dumps(raw, indent=1, default=float) + "\n")
     return 0
 
 
