@@ -13,8 +13,9 @@ export HOME="${HOME:-$PWD}" ROS_LOG_DIR="${ROS_LOG_DIR:-$PWD/.ros_log}"
 workers=$(.venv/bin/python -c "import os; print(max(1, len(os.sched_getaffinity(0))))")
 rc=0
 # CLUTCH_LONG_TESTS=1 adds a third pass: the `long` diagnosis checks (interval coverage over 20
-# generated cases, mechanism families, logs of the independent simulator, two hidden effects at
-# once, the example log through the fleet layer), minutes each
+# generated cases, mechanism families, logs of the independent simulator, the hidden
+# cushion-softening and touch-point cases, two hidden effects at once, the example log through
+# the fleet layer), minutes each
 passes=("not ros and not long" "ros")
 [ "${CLUTCH_LONG_TESTS:-0}" = "1" ] && passes+=("long and not ros")
 for pass in "${passes[@]}"; do

@@ -35,7 +35,13 @@ def _diagnose(path, capsys, *extra):
     return json.loads(out)
 
 
-@pytest.mark.parametrize("name", candidate_names("physics"))
+#: the two costliest cases (~2 min each: the cushion-temperature families' spline members and the
+#: joint stage) run in the long pass (CLUTCH_LONG_TESTS=1), the other six in every run
+_LONG_CASES = ("cushion_softening", "touch_point_drift")
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.long) if n in _LONG_CASES else n
+                                  for n in candidate_names("physics")])
 def test_hidden_effect_is_named_first_and_fitted(name, tmp_path, capsys):
     seed = 11 + candidate_names("physics").index(name)
     effects = draw_effect(name, np.random.default_rng(seed), load_generator_settings())
