@@ -35,11 +35,26 @@ from sensor_msgs.msg import JointState
 NODES = ("thermal_node", "tcu_node", "plant_node")
 
 
-def main(out_path: str, composed: bool = False, gap_s: float = 0.0) -> int:
+def _start():
+    """rclpy, the probe node and its executor."""
     rclpy.init()
     node = rclpy.create_node("lifecycle_probe")
     ex = SingleThreadedExecutor()
     ex.add_node(node)
+    return node, ex
+
+
+def _finish(out_path: str, out: dict, node, ex) -> None:
+    """The result as JSON (the test reads it), then the probe's node and rclpy down."""
+    with open(out_path, "w") as f:
+        json.dump(out, f)
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def main(out_path: str, composed: bool = False, gap_s: float = 0.0) -> int:
+    node, ex = _start()
     out: dict = {"states": [], "errors": []}
     meas: list[tuple[int, float]] = []
 
@@ -129,19 +144,12 @@ def main(out_path: str, composed: bool = False, gap_s: float = 0.0) -> int:
     except Exception as exc:  # noqa: BLE001 - reported in the JSON, the test fails on it
         out["errors"].append(repr(exc))
     finally:
-        with open(out_path, "w") as f:
-            json.dump(out, f)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _finish(out_path, out, node, ex)
     return 0
 
 
 def bad_transition(out_path: str, name: str) -> int:
-    rclpy.init()
-    node = rclpy.create_node("lifecycle_probe")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
+    node, ex = _start()
     out: dict = {"errors": []}
     change = node.create_client(ChangeState, f"/{name}/change_state")
     get = node.create_client(GetState, f"/{name}/get_state")
@@ -177,11 +185,7 @@ def bad_transition(out_path: str, name: str) -> int:
     except Exception as exc:  # noqa: BLE001 - reported in the JSON, the test fails on it
         out["errors"].append(repr(exc))
     finally:
-        with open(out_path, "w") as f:
-            json.dump(out, f)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _finish(out_path, out, node, ex)
     return 0
 
 
