@@ -731,11 +731,9 @@ class BatchReplay:
         return m & self.on_sample
 
     # ------------------------------------------------------------------ run
-    _temp_offset_k = (0.0, 0.0)   # (facing, cushion) added to the temperatures the torque sees (thermal_error)
-    _input_chord = False          # a slow log's inputs as chords between the samples (input_error)
-
     def run(self, Theta: np.ndarray, want_virtual: bool = False, nsub: int | None = None,
-            initial_temp_k=None, pre_heat_w_m2=None) -> dict[str, np.ndarray]:
+            initial_temp_k=None, pre_heat_w_m2=None, temp_offset_k=(0.0, 0.0),
+            input_chord: bool = False) -> dict[str, np.ndarray]:
         """Simulated channels for every row of ``Theta`` (B, P) (columns ``self.names``).
 
         ``nsub``: sub-steps per replay period (default the plant's ``sim.substeps_per_period``);
@@ -744,6 +742,9 @@ class BatchReplay:
         ``self.initial_temp_k``: the thermal parameters' value, or the fitted one of a warm log);
         ``pre_heat_w_m2`` (scalar or (B,)): flux per contact pair over ``replay.pre_heat_s`` before the
         log start (default ``self.pre_heat_w_m2``, 0 unless fitted for a log that starts mid-engagement).
+        ``temp_offset_k`` (facing, cushion), each scalar or (B,): added to the temperatures the clutch
+        torque sees (:meth:`thermal_error`); ``input_chord``: a slow log's inputs as chords between
+        its samples instead of the monotone cubic (:meth:`input_error`).
 
         Returns arrays (B, n_grid) for ``omega_engine_rad_s``, ``omega_clutch_rad_s``,
         ``clutch_torque_nm``, ``vehicle_speed_m_s`` (NaN outside the windows), the
@@ -786,7 +787,7 @@ class BatchReplay:
                 seg = tb.coast(a - t_next, want)
                 if want:
                     therm[:, :, t_next:a] = seg
-            self._window(a, b, B, cl, tb, a_lag, out, therm, nsub)
+            self._window(a, b, B, cl, tb, a_lag, out, therm, nsub, temp_offset_k, input_chord)
             if not self._compared(a):
                 # a window that starts locked (clutch opening under load) starts from an estimated
                 # shaft twist: its heat is kept, its speeds are not compared
@@ -806,7 +807,7 @@ class BatchReplay:
         self._sensor_outputs(col, out)
         return out
 
-    def _inputs_at_substeps(self, nsub: int) -> tuple[np.ndarray, np.ndarray]:
+    def _inputs_at_substeps(self, nsub: int, chord: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Bearing position and engine torque of each sub-step, (n, nsub) each (cached).
 
         Period ``j`` runs from grid sample ``j - 1`` to ``j``; its sub-step ``s`` is centred at
@@ -815,7 +816,7 @@ class BatchReplay:
         inputs at the rate it came (``data.inputs_hr``): the sub-step takes their mean over the
         sub-step.  A 1 kHz driver moves the inputs inside a 10 ms period, and the chord between
         two 100 Hz samples missed it by 0.43 rad/s RMS disc speed on noise-free null data."""
-        m = self._sub_cache.get((nsub, self._input_chord))
+        m = self._sub_cache.get((nsub, chord))
         if m is None:
             tg = self.t_grid
             jp = np.maximum(np.arange(self.n) - 1, 0)
@@ -836,7 +837,7 @@ class BatchReplay:
                     mean = np.diff(Fe, axis=1) / width
                     m.append(np.where(np.diff(edges, axis=1) > 0.0, mean, np.interp(times, t_in, x)))
                 m = tuple(m)
-            elif self.log_period_s > 1.01 * self.dt and not self._input_chord:
+            elif self.log_period_s > 1.01 * self.dt and not chord:
                 # a log slower than the replay (50 Hz): the inputs move inside a sample interval;
                 # the chord between two 20 ms samples missed them by 0.69 rad/s RMS disc speed on
                 # null data, a monotone cubic (PCHIP, no overshoot at the kinks of a ramp) does not
@@ -848,7 +849,7 @@ class BatchReplay:
                           for x, g in zip(m, (self.y_meas, self.te_meas)))
             else:
                 m = (np.interp(times, tg, self.y_meas), np.interp(times, tg, self.te_meas))
-            self._sub_cache[(nsub, self._input_chord)] = m
+            self._sub_cache[(nsub, chord)] = m
         return m
 
     def step_error(self, theta: np.ndarray, sim_h: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
@@ -881,12 +882,9 @@ class BatchReplay:
         """
         theta = np.asarray(theta, float)[None]
         base = sim if sim is not None else self.run(theta)
-        self._temp_offset_k = (np.array([self.s.facing_temp_error_k, 0.0]),
-                               np.array([0.0, self.s.cushion_temp_error_k]))
-        try:
-            hot = self.run(np.repeat(theta, 2, axis=0))
-        finally:
-            self._temp_offset_k = (0.0, 0.0)
+        hot = self.run(np.repeat(theta, 2, axis=0),
+                       temp_offset_k=(np.array([self.s.facing_temp_error_k, 0.0]),
+                                      np.array([0.0, self.s.cushion_temp_error_k])))
         return {c: np.hypot(hot[c][0] - base[c][0], hot[c][1] - base[c][0]) for c in hot if c in base}
 
     def input_error(self, theta: np.ndarray, sim: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray] | None:
@@ -905,11 +903,7 @@ class BatchReplay:
             return None
         theta = np.asarray(theta, float)[None]
         base = sim if sim is not None else self.run(theta)
-        self._input_chord = True
-        try:
-            alt = self.run(theta)
-        finally:
-            self._input_chord = False
+        alt = self.run(theta, input_chord=True)
         return {c: alt[c][0] - base[c][0] for c in alt if c in base}
 
     # ------------------------------------------------------------------ sensor corrections
@@ -947,8 +941,9 @@ class BatchReplay:
                 y[rows] = lfilter([a], [1.0, a - 1.0], x[rows] - x0, axis=1) + x0
             out[name] = y + off[:, None]
 
-    def _window(self, a, b, B, cl, tb, a_lag, out, therm, nsub):
+    def _window(self, a, b, B, cl, tb, a_lag, out, therm, nsub, temp_offset_k, input_chord):
         p = self.plant
+        dt_f, dt_cs = temp_offset_k         # (facing, cushion) offsets the torque sees (thermal_error)
         e, d, v = p.engine, p.driveline, p.vehicle
         je = e.inertia_kg_m2
         j1 = d.disc_inertia_kg_m2 + d.gearbox_input_inertia_kg_m2
@@ -979,7 +974,7 @@ class BatchReplay:
             # clutch open (disc at -40 rad/s^2) twists the shafts by ~1e-3 rad; an untwisted
             # start rang at 0.36 rad/s on the disc speed.
             temps0 = tb.outputs()
-            cap0, _, _ = cl.fast(y, cl.prep(temps0[:, 1] + self._temp_offset_k[1], temps0[:, 0] + self._temp_offset_k[0]),
+            cap0, _, _ = cl.fast(y, cl.prep(temps0[:, 1] + dt_cs, temps0[:, 0] + dt_f),
                                  np.abs(we - wc))
             tf0 = np.where(we - wc > 0.0, 1.0, -1.0) * cap0
             theta = i0 * (tf0 - j1 * acc_c * kc) / k
@@ -992,7 +987,7 @@ class BatchReplay:
             ts = i0 * (te_src[..., a0] - (je + j1) * acc * ke)
             theta = np.broadcast_to(ts / k, (B,)).copy()
             wc = we.copy()
-        y_sub, te_sub = self._inputs_at_substeps(nsub)
+        y_sub, te_sub = self._inputs_at_substeps(nsub, input_chord)
         seg = max(1, int(round(self.s.segment_s / self.dt)))
         l_obs = je / self.s.observer_tau_s if self.s.observer_tau_s > 0 else 0.0
         no_lag = bool(np.all(a_lag == 1.0))
@@ -1012,7 +1007,7 @@ class BatchReplay:
                     locked = np.full(B, False)
                     we = self.we_s[jm] * ke
             temps = tb.outputs()
-            prep = cl.prep(temps[:, 1] + self._temp_offset_k[1], temps[:, 0] + self._temp_offset_k[0])
+            prep = cl.prep(temps[:, 1] + dt_cs, temps[:, 0] + dt_f)
             i = self.ratio[jidx]
             j2 = self.mass[jidx] * r * r + v.wheel_inertia_kg_m2
             veh = self._vehicle(self.mass[jidx])
